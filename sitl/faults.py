@@ -192,7 +192,7 @@ def _coerce(cls: type[Fault], name: str, raw: Any, where: str) -> Any:
 
 def fault_from_mapping(values: Mapping[str, Any], where: str) -> Fault:
     """Build a fault from `{kind: ..., field: value}`; errors say where (file:line or spec)."""
-    kind = values.get("kind")
+    kind = str(values.get("kind"))
     if kind not in FAULT_KINDS:
         raise ParamsError(f"{where}: unknown fault kind {kind!r} (known: {', '.join(FAULT_KINDS)})")
     cls = FAULT_KINDS[kind]

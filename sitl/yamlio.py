@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
@@ -82,7 +83,7 @@ def quantities(doc: Located, expected_units: Mapping[str, str]) -> dict[str, flo
         value = entry["value"]
         if isinstance(value, bool) or not isinstance(value, int | float):
             raise ParamsError(f"{doc.where(key, 'value')}: expected a number, got {value!r}")
-        if value != value or value in (float("inf"), float("-inf")):
+        if not math.isfinite(value):
             raise ParamsError(f"{doc.where(key, 'value')}: must be finite, got {value!r}")
         out[key] = float(value)
     known = set(expected_units) | {"name", "description"}

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import itertools
 import math
 import os
 from collections.abc import Sequence
@@ -169,8 +170,11 @@ class Engine:
         for col, value, width in ((L.POS_SP, position, 3), (L.VEL_SP, velocity, 3),
                                   (L.ACC_SP, acceleration, 3), (L.YAW_SP, yaw, 1),
                                   (L.YAWRATE_SP, yaw_rate, 1)):
-            target = sp[r, col:col + width] if width == 3 else sp[r, col]
-            target[...] = np.nan if value is None else value
+            # assign through the index (a fancy-indexed view would be a copy)
+            if width == 3:
+                sp[r, col:col + 3] = np.nan if value is None else value
+            else:
+                sp[r, col] = np.nan if value is None else value
 
     def set_armed(self, armed: bool, idle: bool = False,
                   rows: npt.ArrayLike | slice | None = None) -> None:
@@ -189,7 +193,7 @@ class Engine:
         if workers > 1 and self.n * n_steps >= _PARALLEL_MIN_VEHICLE_STEPS:
             bounds = np.linspace(0, self.n, workers + 1).astype(int)
             jobs = [_pool().submit(advance_rows, *args, int(a), int(b))
-                    for a, b in zip(bounds[:-1], bounds[1:], strict=True)]
+                    for a, b in itertools.pairwise(bounds)]
             for job in jobs:
                 job.result()
         else:

@@ -43,8 +43,9 @@ def _velocity_pid(M: npt.NDArray[np.float64], i: int, k: int, v_sp: float, v: fl
         M[i, L.VEL_INT + k] = 0.0
         return a_ff
     e = v_sp - v
-    M[i, L.VEL_INT + k] = _clamp(M[i, L.VEL_INT + k] + ki * e * dt, lim)
-    return kp * e + M[i, L.VEL_INT + k] - kd * a_meas + a_ff
+    integral = _clamp(float(M[i, L.VEL_INT + k]) + ki * e * dt, lim)
+    M[i, L.VEL_INT + k] = integral
+    return kp * e + integral - kd * a_meas + a_ff
 
 
 @njit(cache=True)

@@ -22,8 +22,8 @@ def mix(mixer: Mixer, tau_x: float, tau_y: float, tau_z: float,
     rp1 = mixer[1][0] * tau_x + mixer[1][1] * tau_y
     rp2 = mixer[2][0] * tau_x + mixer[2][1] * tau_y
     rp3 = mixer[3][0] * tau_x + mixer[3][1] * tau_y
-    hi = max(max(rp0, rp1), max(rp2, rp3))
-    lo = min(min(rp0, rp1), min(rp2, rp3))
+    hi = max(rp0, rp1, rp2, rp3)
+    lo = min(rp0, rp1, rp2, rp3)
     spread = hi - lo
     if spread > 1.0:  # even at any thrust the torques do not fit: scale them down together
         s = 1.0 / spread
@@ -38,8 +38,8 @@ def mix(mixer: Mixer, tau_x: float, tau_y: float, tau_z: float,
     t2 = mixer[2][3] * thrust
     t3 = mixer[3][3] * thrust
     u0, u1, u2, u3 = t0 + rp0, t1 + rp1, t2 + rp2, t3 + rp3
-    top = max(max(u0, u1), max(u2, u3))
-    bottom = min(min(u0, u1), min(u2, u3))
+    top = max(u0, u1, u2, u3)
+    bottom = min(u0, u1, u2, u3)
     shift = 0.0
     if top > 1.0:
         shift = 1.0 - top

@@ -22,14 +22,15 @@ LAND_REST = 1e-6  # m: within this of the ground the vehicle counts as touching 
 @njit(cache=True, inline="always")
 def fault_value(F: npt.NDArray[np.float64], i: int, ch: int, t: float) -> float:
     """The value of fault channel ch of vehicle i at time t (s): a step or a linear ramp."""
-    onset = F[i, ch, L.ONSET]
+    onset = float(F[i, ch, L.ONSET])
+    start = float(F[i, ch, L.START])
     if t < onset:
-        return F[i, ch, L.START]
-    ramp = F[i, ch, L.RAMP]
+        return start
+    target = float(F[i, ch, L.TARGET])
+    ramp = float(F[i, ch, L.RAMP])
     if ramp <= 0.0 or t >= onset + ramp:
-        return F[i, ch, L.TARGET]
-    s = (t - onset) / ramp
-    return F[i, ch, L.START] + (F[i, ch, L.TARGET] - F[i, ch, L.START]) * s
+        return target
+    return start + (target - start) * (t - onset) / ramp
 
 
 @njit(cache=True, inline="always")

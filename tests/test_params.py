@@ -1,0 +1,53 @@
+"""Shipped parameter files load; broken ones are refused with the file, line and key."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+
+from sitl.fcparams import load_fc
+from sitl.paths import params_dir
+from sitl.vehicle import load_vehicle
+from sitl.yamlio import ParamsError
+
+
+@pytest.mark.parametrize("name", ["hummingbird", "x500"])
+def test_shipped_vehicles_are_the_advertised_classes(name: str) -> None:
+    v = load_vehicle(name)
+    assert (0.5 <= v.mass <= 0.7) if name == "hummingbird" else (1.5 <= v.mass <= 2.5)
+    assert 0.2 < v.hover_thrust < 0.7  # flies with margin
+
+
+def test_profiles_differ_by_integrators() -> None:
+    assert load_fc("px4").has_integrators
+    assert not load_fc("pd").has_integrators
+
+
+def _broken(tmp_path: Path, old: str, new: str) -> Path:
+    text = (params_dir() / "vehicles" / "hummingbird.yaml").read_text()
+    assert old in text
+    p = tmp_path / "v.yaml"
+    p.write_text(text.replace(old, new))
+    return p
+
+
+@pytest.mark.parametrize(("old", "new", "message"), [
+    ("{value: 0.500,   unit: kg,", "{value: 0.500,   unit: g,",
+     r"v\.yaml:\d+: mass\.unit: unit is 'g', expected 'kg'"),
+    ("{value: 0.500,", "{value: .nan,", r"mass\.value: must be finite"),
+    ("{value: 0.500,", "{value: -0.5,", r"mass\.value: must be positive"),
+    ("{value: 0.500,", "{value: heavy,", r"mass\.value: expected a number"),
+    ("mass:  ", "weight:", r"missing key 'mass'"),
+    ("name: hummingbird", "name: hummingbird\ncolour: red", r"v\.yaml:\d+: colour: unknown key"),
+    ("{value: 950.0,", "{value: 100.0,", r"cannot hover"),
+])
+def test_broken_vehicle_files_are_refused_with_location(tmp_path: Path, old: str, new: str,
+                                                        message: str) -> None:
+    with pytest.raises(ParamsError, match=message):
+        load_vehicle(_broken(tmp_path, old, new))
+
+
+def test_unknown_names_list_what_exists() -> None:
+    with pytest.raises(FileNotFoundError, match="available: hummingbird, x500"):
+        load_vehicle("concorde")
