@@ -13,7 +13,7 @@ import numpy as np
 import numpy.typing as npt
 
 from sitl.engine import Engine
-from sitl.engine import layout as L
+from sitl import layout as L
 from sitl.faults import Fault
 from sitl.fcparams import FCProfile, load_fc
 from sitl.vehicle import Vehicle, load_vehicle

@@ -20,7 +20,7 @@ from typing import Any, ClassVar
 import numpy as np
 import numpy.typing as npt
 
-from sitl.engine import layout as L
+from sitl import layout as L
 from sitl.yamlio import Located, ParamsError, load_located
 
 # The paper's "+"-frame propellers (Kumar et al. numbering: 1 front, then counter-clockwise seen

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from sitl.engine import Engine
-from sitl.engine import layout as L
+from sitl import layout as L
 from sitl.faults import (
     FAULT_KINDS,
     PAPER_TO_PX4_MOTOR,

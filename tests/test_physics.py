@@ -11,7 +11,7 @@ import pytest
 
 from sitl.batch import Setpoints, fly, make_engine
 from sitl.engine import Engine
-from sitl.engine import layout as L
+from sitl import layout as L
 from sitl.engine.physics import rigid_body_step
 from sitl.faults import AttitudeBias, Fault, ThrustLoss, Wind
 from sitl.fcparams import FCProfile

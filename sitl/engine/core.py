@@ -12,7 +12,7 @@ from dataclasses import dataclass, field
 import numpy as np
 import numpy.typing as npt
 
-from sitl.engine import layout as L
+from sitl import layout as L
 from sitl.engine.kernel import advance_rows
 from sitl.engine.physics import fault_value
 from sitl.faults import Fault, write_faults
@@ -183,6 +183,12 @@ class Engine:
         self.state.sp[r, L.IDLE] = 1.0 if idle else 0.0
 
     # ---------------------------------------------------------------- stepping
+    def warm_up(self) -> None:
+        """Compile (or load from numba's cache) the kernels now, leaving the state untouched."""
+        saved = self.state.copy()
+        self.advance(1)
+        self.state = saved
+
     def advance(self, n_steps: int = 1) -> None:
         """Run the controller and physics for n_steps physics steps (all vehicles)."""
         if n_steps <= 0:

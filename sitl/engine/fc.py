@@ -13,7 +13,7 @@ import numpy as np
 import numpy.typing as npt
 from numba import njit
 
-from sitl.engine import layout as L
+from sitl import layout as L
 from sitl.engine.mixer import mix
 from sitl.engine.quat import euler_to_quat, qmul, yaw_of
 from sitl.fcparams import FCGains

@@ -8,7 +8,7 @@ import numpy as np
 import numpy.typing as npt
 from numba import njit
 
-from sitl.engine import layout as L
+from sitl import layout as L
 from sitl.engine.fc import controller
 from sitl.engine.physics import fault_value, rigid_body_step
 from sitl.fcparams import FCGains

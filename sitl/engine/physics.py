@@ -12,7 +12,7 @@ import numpy as np
 import numpy.typing as npt
 from numba import njit
 
-from sitl.engine import layout as L
+from sitl import layout as L
 from sitl.engine.quat import qmul, rot
 from sitl.vehicle import VehicleConst
 

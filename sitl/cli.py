@@ -1,0 +1,134 @@
+"""`sitl`: start a PX4-compatible emulated flight controller (`sitl run`), list its parameters."""
+
+from __future__ import annotations
+
+import argparse
+import asyncio
+import logging
+import signal
+import sys
+from collections.abc import Sequence
+from pathlib import Path
+
+from sitl.faults import Fault, load_scenario, parse_fault_spec
+from sitl.mavlink.link import Address
+from sitl.yamlio import ParamsError
+
+log = logging.getLogger("sitl")
+
+
+def _address(text: str) -> Address:
+    host, _, port = text.rpartition(":")
+    if not host or not port.isdigit() or not 0 < int(port) < 65536:
+        raise argparse.ArgumentTypeError(f"expected HOST:PORT, got {text!r}")
+    return host, int(port)
+
+
+def _port(text: str) -> int:
+    if not text.isdigit() or not 0 < int(text) < 65536:
+        raise argparse.ArgumentTypeError(f"expected a UDP port 1..65535, got {text!r}")
+    return int(text)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(prog="sitl", description=__doc__)
+    sub = p.add_subparsers(dest="command", required=True)
+    run = sub.add_parser("run", help="run an emulated PX4 autopilot until SIGINT or SIGTERM",
+                         description="Run an emulated PX4 autopilot. Ports follow PX4 SITL: the "
+                         "offboard link listens on 14580+i and sends to 127.0.0.1:14540+i "
+                         "(MAVSDK: udpin://0.0.0.0:14540+i), the GCS link listens on 18570+i and "
+                         "sends to 127.0.0.1:14550; both answer whoever writes to them.")
+    run.add_argument("-i", "--instance", type=int, default=0, help="instance i: system id i+1, "
+                     "ports offset by i (default 0)")
+    run.add_argument("--speed", type=float, default=1.0, help="simulated seconds per wall "
+                     "second (default 1; heartbeats stay at 1 Hz of wall-clock time)")
+    run.add_argument("--fc", default="px4", help="flight-controller gain profile: px4, pd, or a "
+                     "YAML file (default px4)")
+    run.add_argument("--vehicle", default="hummingbird", help="hummingbird, x500, or a YAML "
+                     "file (default hummingbird)")
+    run.add_argument("--fault", action="append", default=[], metavar="SPEC",
+                     help="a fault, repeatable: thrust_loss:rotor=3,efficiency=0.7[,onset_s=4,"
+                     "ramp_s=2] | thrust_loss:paper_propeller=2,efficiency=0.7 | "
+                     "attitude_bias:roll_rad=-0.14 | wind:north_m_s=2,gust_m_s=1")
+    run.add_argument("--scenario", type=Path, help="a scenario YAML file with a faults: list")
+    run.add_argument("--tlog", type=Path, help="record every MAVLink packet in and out here")
+    run.add_argument("--bind", default="0.0.0.0", help="address to listen on (default 0.0.0.0)")  # noqa: S104
+    run.add_argument("--offboard-port", type=_port, help="offboard link local port (14580+i)")
+    run.add_argument("--offboard-remote", type=_address, metavar="HOST:PORT",
+                     help="offboard link destination (127.0.0.1:14540+i)")
+    run.add_argument("--gcs-port", type=_port, help="GCS link local port (18570+i)")
+    run.add_argument("--gcs-remote", type=_address, metavar="HOST:PORT",
+                     help="GCS link destination (127.0.0.1:14550)")
+    run.add_argument("--log-level", default="INFO", choices=["DEBUG", "INFO", "WARNING", "ERROR"])
+    params = sub.add_parser("params", help="list the MAVLink parameters with defaults and units")
+    params.add_argument("--file", type=Path, help="another parameter table file")
+    return p
+
+
+def _faults(specs: Sequence[str], scenario: Path | None) -> list[Fault]:
+    faults = load_scenario(scenario) if scenario is not None else []
+    faults.extend(parse_fault_spec(s) for s in specs)
+    return faults
+
+
+async def _serve(server_options: object) -> int:
+    from sitl.mavlink.server import PortInUseError, ServerOptions, SitlServer
+
+    assert isinstance(server_options, ServerOptions)
+    server = SitlServer(server_options)
+    try:
+        await server.start()
+    except PortInUseError as exc:
+        print(f"sitl: {exc}", file=sys.stderr)
+        return 2
+    stop = asyncio.Event()
+    loop = asyncio.get_running_loop()
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        loop.add_signal_handler(sig, stop.set)
+    o = server_options
+    print(f"sitl: instance {o.instance}, system id {server.system_id}, vehicle "
+          f"{server.vehicle.name}, fc {server.fc.name}, speed {o.speed:g}x", flush=True)
+    for name, (port, remote) in o.ports.items():
+        hint = (f"MAVSDK: udpin://0.0.0.0:{remote[1]}" if name == "offboard"
+                else f"QGroundControl or mavproxy.py --master=udpin:0.0.0.0:{remote[1]}")
+        print(f"sitl: {name} link listening on {o.bind}:{port}, sending to "
+              f"{remote[0]}:{remote[1]} ({hint})", flush=True)
+    for fault in o.faults:
+        print(f"sitl: fault {fault}", flush=True)
+    if o.tlog is not None:
+        print(f"sitl: recording MAVLink to {o.tlog}", flush=True)
+    await server.run(stop)
+    print("sitl: stopped", flush=True)
+    return 0
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    if args.command == "params":
+        from sitl.mavlink.params import load_param_table
+
+        table = load_param_table(args.file)
+        for name in table:
+            spec = table.spec(name)
+            kind = "int" if spec.param_type == 6 else "float"
+            ro = " (read-only)" if spec.readonly else ""
+            print(f"{name:16} {kind:5} {spec.default:>10g} {spec.unit:5} {spec.description}{ro}")
+        return 0
+    logging.basicConfig(level=args.log_level, stream=sys.stderr,
+                        format="%(asctime)s %(levelname)s %(name)s: %(message)s")
+    from sitl.mavlink.server import ServerOptions
+
+    try:
+        options = ServerOptions(
+            instance=args.instance, speed=args.speed, fc=args.fc, vehicle=args.vehicle,
+            faults=_faults(args.fault, args.scenario), tlog=args.tlog, bind=args.bind,
+            offboard_port=args.offboard_port, offboard_remote=args.offboard_remote,
+            gcs_port=args.gcs_port, gcs_remote=args.gcs_remote)
+        return asyncio.run(_serve(options))
+    except (ParamsError, FileNotFoundError, ValueError) as exc:
+        print(f"sitl: {exc}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

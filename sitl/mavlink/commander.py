@@ -1,0 +1,339 @@
+"""PX4's commander for one vehicle: arming and pre-arm checks, modes, failsafes, auto-disarm.
+
+It turns the current mode (or the companion's offboard stream) into the engine's setpoint
+each commander period, in simulated time, and explains refusals in STATUSTEXT as PX4 does.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+from pymavlink.dialects.v20 import common as mav
+
+from sitl.engine import Engine
+from sitl import layout as L
+from sitl.mavlink.modes import NEEDS_RC, FlightMode
+from sitl.mavlink.navigator import Hold, Land, Return, Setpoint, Takeoff, Task
+from sitl.mavlink.params import ParamTable
+
+log = logging.getLogger(__name__)
+
+Emit = Callable[[int, str], None]  # (MAV_SEVERITY, text) -> STATUSTEXT
+ACCEPTED = int(mav.MAV_RESULT_ACCEPTED)
+REJECTED = int(mav.MAV_RESULT_TEMPORARILY_REJECTED)
+DENIED = int(mav.MAV_RESULT_DENIED)
+UNSUPPORTED = int(mav.MAV_RESULT_UNSUPPORTED)
+
+_OFFBOARD_LOSS_ACTIONS = {  # COM_OBL_RC_ACT; without RC the stick modes fall back to Return
+    0: FlightMode.AUTO_RTL, 1: FlightMode.AUTO_RTL, 2: FlightMode.AUTO_RTL,
+    3: FlightMode.AUTO_RTL, 4: FlightMode.AUTO_LAND, 5: FlightMode.AUTO_LOITER,
+}
+_GEOFENCE_ACTIONS = {2: FlightMode.AUTO_LOITER, 3: FlightMode.AUTO_RTL, 5: FlightMode.AUTO_LAND}
+
+
+@dataclass
+class OffboardSetpoint:
+    """The latest SET_POSITION_TARGET_LOCAL_NED, resolved to absolute NED, and when it came."""
+
+    setpoint: Setpoint
+    received_t: float  # s, simulated time
+
+
+class Commander:
+    """Arming, modes and failsafes of vehicle 0 of `engine` (the server runs N = 1)."""
+
+    def __init__(self, engine: Engine, params: ParamTable, emit: Emit,
+                 land_detect_s: float = 0.3, home_amsl_m: float = 0.0) -> None:
+        self.engine = engine
+        self.home_amsl_m = home_amsl_m  # m, altitude of the local origin above mean sea level
+        self.params = params
+        self.emit = emit
+        self.land_detect_s = land_detect_s
+        self.armed = False
+        self.mode = FlightMode.AUTO_LOITER
+        self.failsafe = False
+        self.home = np.array(engine.position[0])
+        self.home_changed = True
+        self.battery = 1.0  # remaining fraction
+        self.offboard: OffboardSetpoint | None = None
+        self._task: Task | None = None
+        self._landed_for = 0.0
+        self._armed_at = 0.0
+        self._took_off = False
+        self._was_landed = True
+        self._fence_breached = False
+        self._battery_warned = 0
+        self._fence_refusals = 0
+        self._takeoff_alt = params["MIS_TAKEOFF_ALT"]
+        self._last_t = engine.t
+        self._current = Setpoint()
+        self._enter(FlightMode.AUTO_LOITER)
+
+    # ------------------------------------------------------------------ state read-outs
+    @property
+    def landed(self) -> bool:
+        return bool(self.engine.contact_time[0] >= self.land_detect_s)
+
+    @property
+    def landed_state(self) -> int:
+        if self.landed:
+            return int(mav.MAV_LANDED_STATE_ON_GROUND)
+        if self.mode == FlightMode.AUTO_TAKEOFF:
+            return int(mav.MAV_LANDED_STATE_TAKEOFF)
+        if self.mode == FlightMode.AUTO_LAND or (
+                isinstance(self._task, Return) and self._task.phase == "land"):
+            return int(mav.MAV_LANDED_STATE_LANDING)
+        return int(mav.MAV_LANDED_STATE_IN_AIR)
+
+    @property
+    def system_status(self) -> int:
+        if self.failsafe:
+            return int(mav.MAV_STATE_CRITICAL)
+        return int(mav.MAV_STATE_ACTIVE if self.armed else mav.MAV_STATE_STANDBY)
+
+    @property
+    def setpoint(self) -> Setpoint:
+        """What the flight controller is tracking now."""
+        return self._current
+
+    def offboard_fresh(self, t: float) -> bool:
+        return (self.offboard is not None
+                and t - self.offboard.received_t <= self.params["COM_OF_LOSS_T"])
+
+    def prearm_failure(self) -> str | None:
+        """The first failing pre-arm check, in PX4's words, or None when arming is allowed."""
+        if not np.isfinite(self.engine.state.x[0]).all():
+            return "estimator not ready"
+        if not self.landed:
+            return "vehicle not landed"
+        if self.battery < self.params["BAT_CRIT_THR"]:
+            return "battery critically low"
+        if self._outside_fence(self.engine.position[0]):
+            return "vehicle outside the geofence"
+        if self.mode in (FlightMode.AUTO_LAND, FlightMode.AUTO_RTL):
+            return f"mode {self.mode.name} is not armable"
+        if self.mode == FlightMode.OFFBOARD and not self.offboard_fresh(self.engine.t):
+            return "no offboard setpoint stream"
+        return None
+
+    # ------------------------------------------------------------------ requests
+    def arm(self, force: bool = False) -> int:
+        if self.armed:
+            return ACCEPTED
+        reason = None if force else self.prearm_failure()
+        if reason is not None:
+            self.emit(mav.MAV_SEVERITY_CRITICAL, f"Arming denied: {reason}")
+            return REJECTED  # current PX4 Commander answers a refused arm so
+        self.armed = True
+        self._armed_at = self.engine.t
+        self._took_off = False
+        self._landed_for = 0.0
+        self.failsafe = False
+        if self.landed:
+            self.home = np.array(self.engine.position[0])  # PX4 sets home where it arms
+            self.home_changed = True
+        self.emit(mav.MAV_SEVERITY_INFO, "Armed by external command")
+        if self.mode != FlightMode.OFFBOARD:
+            self._enter(self.mode)
+        return ACCEPTED
+
+    def disarm(self, force: bool = False, reason: str = "external command") -> int:
+        if not self.armed:
+            return ACCEPTED
+        if not force and not self.landed:
+            self.emit(mav.MAV_SEVERITY_CRITICAL, "Disarming denied: not landed")
+            return DENIED
+        self.armed = False
+        self.failsafe = False
+        self.emit(mav.MAV_SEVERITY_INFO, f"Disarmed by {reason}")
+        if self.mode in (FlightMode.AUTO_LAND, FlightMode.AUTO_RTL, FlightMode.AUTO_TAKEOFF):
+            self._enter(FlightMode.AUTO_LOITER)
+        return ACCEPTED
+
+    def set_mode(self, mode: FlightMode) -> int:
+        """DO_SET_MODE: switch if PX4 would, else TEMPORARILY_REJECTED with the reason."""
+        if mode == self.mode:
+            self.failsafe = False
+            return ACCEPTED
+        if mode in NEEDS_RC:
+            self.emit(mav.MAV_SEVERITY_CRITICAL, f"Switching to {mode.name} denied: no RC")
+            return REJECTED
+        if mode in (FlightMode.AUTO_MISSION, FlightMode.AUTO_READY):
+            self.emit(mav.MAV_SEVERITY_CRITICAL, "Switching to Mission denied: no mission")
+            return REJECTED
+        if mode == FlightMode.OFFBOARD and not self.offboard_fresh(self.engine.t):
+            self.emit(mav.MAV_SEVERITY_CRITICAL, "Switching to Offboard is currently not available")
+            return REJECTED
+        if mode == FlightMode.AUTO_TAKEOFF:
+            return self.takeoff(math.nan)
+        if mode in (FlightMode.AUTO_LAND, FlightMode.AUTO_RTL) and not self.armed:
+            self.emit(mav.MAV_SEVERITY_CRITICAL, f"{mode.name} denied: disarmed")
+            return REJECTED
+        self.failsafe = False
+        self._enter(mode)
+        return ACCEPTED
+
+    def takeoff(self, altitude_amsl: float) -> int:
+        """NAV_TAKEOFF: MAVSDK sends NaN and sets MIS_TAKEOFF_ALT; a finite p7 is AMSL."""
+        if not self.armed:
+            self.emit(mav.MAV_SEVERITY_CRITICAL, "Takeoff denied: disarmed")
+            return REJECTED
+        altitude = self.params["MIS_TAKEOFF_ALT"]
+        if math.isfinite(altitude_amsl):
+            altitude = altitude_amsl - (self.home_amsl_m - float(self.home[2]))
+        ceiling = self.params["GF_MAX_VER_DIST"] or math.inf
+        if not 0.5 <= altitude <= ceiling:
+            self.emit(mav.MAV_SEVERITY_CRITICAL,
+                      f"Takeoff denied: altitude {altitude:.1f} m out of range")
+            return DENIED
+        self._takeoff_alt = altitude
+        self.failsafe = False
+        self._enter(FlightMode.AUTO_TAKEOFF)
+        return ACCEPTED
+
+    def offboard_setpoint(self, sp: Setpoint) -> bool:
+        """Store a setpoint from SET_POSITION_TARGET_LOCAL_NED; refuse it outside the fence."""
+        p = np.array(sp.position)
+        if np.isfinite(p).all() and self._outside_fence(p):
+            self._fence_refusals += 1
+            if self._fence_refusals % 50 == 1:  # say it, but do not flood the link
+                self.emit(mav.MAV_SEVERITY_WARNING, "Geofence: setpoint outside the fence refused")
+            return False
+        self.offboard = OffboardSetpoint(sp, self.engine.t)
+        return True
+
+    # ------------------------------------------------------------------ the periodic step
+    def update(self) -> None:
+        """One commander period: battery, land detector, failsafes, then the engine setpoint."""
+        t = self.engine.t
+        dt = max(0.0, t - self._last_t)
+        self._last_t = t
+        self._battery(dt)
+        landed = self.landed
+        if self.armed:
+            self._auto_disarm(landed, dt)
+        if self.armed and not landed:
+            self._took_off = True
+            self._check_fence()
+            if self.mode == FlightMode.OFFBOARD and not self.offboard_fresh(t):
+                self._offboard_lost()
+        if self._was_landed != landed and self.armed:
+            self.emit(mav.MAV_SEVERITY_INFO, "Landing detected" if landed else "Takeoff detected")
+        self._was_landed = landed
+        self._current = self._next_setpoint(t, dt)
+        idle = landed and not (self.mode == FlightMode.AUTO_TAKEOFF
+                               or self._current.wants_climb(float(self.engine.position[0, 2])))
+        self.engine.set_armed(self.armed, idle=idle and self.armed)
+        sp = self._current
+        self.engine.set_setpoint(position=sp.position, velocity=sp.velocity,
+                                 acceleration=sp.acceleration, yaw=sp.yaw, yaw_rate=sp.yaw_rate)
+
+    def _next_setpoint(self, t: float, dt: float) -> Setpoint:
+        if self.mode == FlightMode.OFFBOARD:
+            if self.offboard is not None and self.offboard_fresh(t):
+                return self.offboard.setpoint
+            return Setpoint(self._position(), (0.0, 0.0, 0.0))  # stale stream: stay put
+        if self._task is None:
+            self._enter(FlightMode.AUTO_LOITER)
+        assert self._task is not None
+        sp = self._task.step(t, self.engine.position[0], dt)
+        if self._task.done and isinstance(self._task, Takeoff):
+            self._enter(FlightMode.AUTO_LOITER, target=self._task.target)
+        return sp
+
+    # ------------------------------------------------------------------ internals
+    def _yaw(self) -> float:
+        q = self.engine.quaternion[0]
+        return math.atan2(2.0 * (q[0] * q[3] + q[1] * q[2]), 1.0 - 2.0 * (q[2] ** 2 + q[3] ** 2))
+
+    def _position(self) -> tuple[float, float, float]:
+        p = self.engine.position[0]
+        return (float(p[0]), float(p[1]), float(p[2]))
+
+    def _enter(self, mode: FlightMode, target: tuple[float, float, float] | None = None) -> None:
+        p = self._position()
+        home = (float(self.home[0]), float(self.home[1]), float(self.home[2]))
+        yaw = self._yaw()
+        land = Land((p[0], p[1]), home[2], self.params["MPC_LAND_ALT1"],
+                    self.params["MPC_LAND_SPEED"], self.params["MPC_Z_VEL_MAX_DN"], yaw)
+        self._task = None
+        if mode == FlightMode.AUTO_LOITER:
+            self._task = Hold(target or p, yaw)
+        elif mode == FlightMode.AUTO_TAKEOFF:
+            self._task = Takeoff(p, home[2], self._takeoff_alt,
+                                 self.params["MPC_TKO_SPEED"], yaw)
+        elif mode == FlightMode.AUTO_LAND:
+            self._task = land
+        elif mode == FlightMode.AUTO_RTL:
+            self._task = Return(p, home, self.params["RTL_RETURN_ALT"],
+                                self.params["MPC_Z_VEL_MAX_UP"], self.params["MPC_XY_CRUISE"],
+                                self.params["NAV_ACC_RAD"], land, yaw)
+        self.mode = mode
+        log.info("mode %s", mode.name)
+
+    def _offboard_lost(self) -> None:
+        action = int(self.params["COM_OBL_RC_ACT"])
+        self.failsafe = True
+        if action in (6, 7):
+            self.emit(mav.MAV_SEVERITY_CRITICAL, "Failsafe activated: offboard lost, disarming")
+            self.disarm(force=True, reason="offboard-loss failsafe")
+            return
+        mode = _OFFBOARD_LOSS_ACTIONS[action]
+        self.emit(mav.MAV_SEVERITY_CRITICAL, f"Failsafe activated: offboard lost, switching to "
+                                             f"{mode.name}")
+        self._enter(mode)
+
+    def _auto_disarm(self, landed: bool, dt: float) -> None:
+        self._landed_for = self._landed_for + dt if landed else 0.0
+        if not landed:
+            return
+        if self._took_off:
+            limit = self.params["COM_DISARM_LAND"]
+            if limit >= 0 and self._landed_for >= limit:
+                self.disarm(reason="landing")
+        else:
+            limit = self.params["COM_DISARM_PRFLT"]
+            if limit >= 0 and self.engine.t - self._armed_at >= limit:
+                self.disarm(reason="auto preflight disarming")
+
+    def _outside_fence(self, p: np.ndarray) -> bool:
+        horizontal = self.params["GF_MAX_HOR_DIST"]
+        vertical = self.params["GF_MAX_VER_DIST"]
+        d = p - self.home
+        if horizontal > 0 and math.hypot(float(d[0]), float(d[1])) > horizontal:
+            return True
+        return bool(vertical > 0 and -float(d[2]) > vertical)
+
+    def _check_fence(self) -> None:
+        breached = self._outside_fence(self.engine.position[0])
+        if breached and not self._fence_breached:
+            action = int(self.params["GF_ACTION"])
+            if action > 0:
+                self.emit(mav.MAV_SEVERITY_CRITICAL, "Geofence violated")
+            if action == 4:
+                self.disarm(force=True, reason="geofence termination")
+            elif action in _GEOFENCE_ACTIONS:
+                self.failsafe = True
+                self._enter(_GEOFENCE_ACTIONS[action])
+        self._fence_breached = breached
+
+    def _battery(self, dt: float) -> None:
+        floor = self.params["SIM_BAT_MIN_PCT"] / 100.0
+        if self.armed and self.battery > floor:  # drains while armed, down to the floor
+            self.battery = max(floor, self.battery - dt / self.params["SIM_BAT_DRAIN"])
+        level = 2 if self.battery < self.params["BAT_CRIT_THR"] else (
+            1 if self.battery < self.params["BAT_LOW_THR"] else 0)
+        if level > self._battery_warned:
+            self.emit(mav.MAV_SEVERITY_CRITICAL if level == 2 else mav.MAV_SEVERITY_WARNING,
+                      "Critical battery level" if level == 2 else "Low battery level")
+        self._battery_warned = level
+
+    def motor_failure(self, motor: int, off: bool, efficiency_when_ok: float) -> None:
+        """MAV_CMD_INJECT_FAILURE motor OFF/OK: the rotor's thrust channel steps to 0 or back."""
+        self.engine.set_channel(L.CH_THRUST + motor - 1, 0.0 if off else efficiency_when_ok)
+        self.emit(mav.MAV_SEVERITY_WARNING,
+                  f"Failure injection: motor {motor} {'off' if off else 'ok'}")

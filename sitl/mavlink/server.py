@@ -1,0 +1,228 @@
+"""The SITL server: one engine vehicle, its commander, two PX4-style UDP links, lockstep time."""
+
+from __future__ import annotations
+
+import asyncio
+import contextlib
+import logging
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from pymavlink.dialects.v20 import common as mav
+
+from sitl.config import load_sim_config
+from sitl.engine import Engine
+from sitl import layout as L
+from sitl.faults import Fault, Wind
+from sitl.fcparams import load_fc
+from sitl.mavlink.commander import Commander
+from sitl.mavlink.handlers import Dispatcher
+from sitl.mavlink.link import Address, Link
+from sitl.mavlink.params import load_param_table
+from sitl.mavlink.telemetry import STREAMABLE, StreamSchedule, Telemetry
+from sitl.mavlink.tlog import TlogWriter
+from sitl.vehicle import load_vehicle
+
+log = logging.getLogger(__name__)
+
+# SIM_* parameter -> the engine fault channel it drives
+SIM_CHANNELS = {"SIM_THR_EFF1": L.CH_THRUST, "SIM_THR_EFF2": L.CH_THRUST + 1,
+                "SIM_THR_EFF3": L.CH_THRUST + 2, "SIM_THR_EFF4": L.CH_THRUST + 3,
+                "SIM_ROLL_BIAS": L.CH_ROLL_BIAS, "SIM_PITCH_BIAS": L.CH_PITCH_BIAS,
+                "SIM_WIND_N": L.CH_WIND, "SIM_WIND_E": L.CH_WIND + 1, "SIM_WIND_D": L.CH_WIND + 2,
+                "SIM_WIND_GUST": L.CH_GUST}
+_BEHIND_RESYNC_S = 0.5  # wall seconds behind schedule before the clock stops catching up
+
+
+def _factory(link: Link) -> Any:
+    return lambda: link
+
+
+class PortInUseError(OSError):
+    """A UDP port the instance needs is taken (most often: another instance with the same -i)."""
+
+
+@dataclass
+class ServerOptions:
+    """How `sitl run` was asked to start; the defaults are PX4 SITL's port conventions."""
+
+    instance: int = 0
+    speed: float = 1.0
+    fc: str = "px4"
+    vehicle: str = "hummingbird"
+    faults: Sequence[Fault] = ()
+    tlog: Path | None = None
+    bind: str = "0.0.0.0"
+    offboard_port: int | None = None  # default 14580 + instance
+    offboard_remote: Address | None = None  # default 127.0.0.1:14540 + instance
+    gcs_port: int | None = None  # default 18570 + instance
+    gcs_remote: Address | None = None  # default 127.0.0.1:14550
+    sim_config: Path | None = None
+    param_file: Path | None = None
+
+    def __post_init__(self) -> None:
+        if not 0 <= self.instance <= 253:
+            raise ValueError(f"instance must lie in 0..253 (system id = instance + 1), "
+                             f"got {self.instance}")
+        if not (math.isfinite(self.speed) and 0.05 <= self.speed <= 1000):
+            raise ValueError(f"speed must lie in [0.05, 1000], got {self.speed}")
+        ports = self.ports
+        if ports["offboard"][0] == ports["gcs"][0]:
+            raise ValueError(f"offboard and gcs links would share UDP port {ports['gcs'][0]}")
+
+    @property
+    def ports(self) -> dict[str, tuple[int, Address]]:
+        """link -> (local port it listens on, address it sends to until someone writes)."""
+        i = self.instance
+        return {
+            "offboard": (self.offboard_port or 14580 + i,
+                         self.offboard_remote or ("127.0.0.1", 14540 + i)),
+            "gcs": (self.gcs_port or 18570 + i, self.gcs_remote or ("127.0.0.1", 14550)),
+        }
+
+
+class SitlServer:
+    """A PX4-compatible autopilot on MAVLink 2 over UDP, flying the engine with N = 1."""
+
+    def __init__(self, options: ServerOptions) -> None:
+        o = options
+        self.options = o
+        self.system_id = o.instance + 1
+        self.vehicle = load_vehicle(o.vehicle)
+        self.fc = load_fc(o.fc)
+        self.config = load_sim_config(o.sim_config, known_messages=STREAMABLE)
+        self.params = load_param_table(o.param_file)
+        self.engine = Engine(self.vehicle, self.fc, n=1, physics_rate_hz=self.config.physics_rate_hz)
+        self.engine.reset_on_ground(np.zeros(3))
+        self.engine.warm_up()  # compile before listening: the first heartbeat means "ready"
+        self.engine.set_faults(o.faults)
+        if not any(isinstance(f, Wind) for f in o.faults):  # so SIM_WIND_GUST can switch gusts on
+            self.engine.state.gusts[0] = Wind(seed=o.instance).gust_shape()
+        self.params.force("MAV_SYS_ID", self.system_id)
+        self.params.force("BAT_N_CELLS", self.vehicle.battery_cells)
+        for name, ch in SIM_CHANNELS.items():  # a ground station reads the configured faults
+            self.params.force(name, float(self.engine.state.faults[0, ch, L.TARGET]))
+            self.params.on_change(name, self._sim_param_hook(ch))
+        self.commander = Commander(self.engine, self.params, self.statustext,
+                                   self.config.land_detect_s, self.config.home.altitude_m)
+        self.telemetry = Telemetry(self.engine, self.commander, self.config, self.vehicle,
+                                   o.instance)
+        self.dispatcher = Dispatcher(self)
+        self.tlog = TlogWriter(o.tlog) if o.tlog is not None else None
+        self.links: dict[str, Link] = {}
+        self.clock_resyncs = 0
+        self.started_wall: float | None = None
+
+    def _sim_param_hook(self, channel: int) -> Any:
+        def hook(value: float) -> None:
+            self.engine.set_channel(channel, value, self.params["SIM_FLT_RAMP"])
+            log.info("fault channel %d -> %g", channel, value)
+        return hook
+
+    # ------------------------------------------------------------------ helpers for handlers
+    def message_name(self, msg_id: float) -> str | None:
+        if not math.isfinite(msg_id):
+            return None
+        cls = mav.mavlink_map.get(int(msg_id))
+        return None if cls is None else str(cls.msgname)
+
+    def send_now(self, link: Link, name: str) -> None:
+        link.send(self.telemetry.builders[name]())
+
+    def statustext(self, severity: int, text: str) -> None:
+        log.log(logging.WARNING if severity <= mav.MAV_SEVERITY_WARNING else logging.INFO,
+                "STATUSTEXT %s", text)
+        message = self.telemetry.statustext(severity, text)
+        for link in self.links.values():
+            link.send(message)
+
+    # ------------------------------------------------------------------ lifecycle
+    async def start(self) -> None:
+        """Open both UDP links; raises PortInUseError naming the port if one is taken."""
+        loop = asyncio.get_running_loop()
+        for name, (port, remote) in self.options.ports.items():
+            link = Link(name, self.system_id, remote, StreamSchedule(self.config.streams[name]),
+                        self.dispatcher.handle, self.tlog)
+            try:
+                await loop.create_datagram_endpoint(_factory(link),
+                                                    local_addr=(self.options.bind, port))
+            except OSError as exc:
+                self.close()
+                raise PortInUseError(
+                    f"cannot listen on UDP {self.options.bind}:{port} for the {name} link: "
+                    f"{exc.strerror or exc} (another sitl with --instance "
+                    f"{self.options.instance} running?)") from exc
+            self.links[name] = link
+
+    async def run(self, stop: asyncio.Event) -> None:
+        """Simulate and serve until `stop` is set."""
+        self.started_wall = asyncio.get_running_loop().time()
+        tasks = [asyncio.create_task(self._simulate(stop), name="sitl-simulate"),
+                 asyncio.create_task(self._heartbeats(stop), name="sitl-heartbeat")]
+        try:
+            await stop.wait()
+        finally:
+            for task in tasks:
+                task.cancel()
+            await asyncio.gather(*tasks, return_exceptions=True)
+            self.close()
+
+    def close(self) -> None:
+        for link in self.links.values():
+            link.close()
+        if self.tlog is not None:
+            self.tlog.close()
+
+    # ------------------------------------------------------------------ the two clocks
+    async def _heartbeats(self, stop: asyncio.Event) -> None:
+        """HEARTBEAT at 1 Hz of wall-clock time at any speed (MAVSDK drops a link after 3 s)."""
+        loop = asyncio.get_running_loop()
+        due = loop.time()
+        while not stop.is_set():
+            message = self.telemetry.heartbeat()
+            for link in self.links.values():
+                link.send(message)
+            due += 1.0
+            with contextlib.suppress(TimeoutError):
+                await asyncio.wait_for(stop.wait(), timeout=max(0.0, due - loop.time()))
+
+    async def _simulate(self, stop: asyncio.Event) -> None:
+        """Lockstep: commander, physics and streams advance in simulated time, paced to the wall."""
+        loop = asyncio.get_running_loop()
+        n_sub = self.config.commander_substeps
+        wall0, sim0 = loop.time(), self.engine.t
+        speed = self.options.speed
+        while not stop.is_set():
+            self.step(n_sub)
+            lag = loop.time() - (wall0 + (self.engine.t - sim0) / speed)
+            if lag < 0:
+                await asyncio.sleep(-lag)
+                continue
+            if lag > _BEHIND_RESYNC_S:  # overloaded machine: slow down instead of bursting
+                self.clock_resyncs += 1
+                if self.clock_resyncs in (1, 10, 100):
+                    log.warning("simulation %.2f s behind the wall clock at %gx; resyncing "
+                                "(%d times so far)", lag, speed, self.clock_resyncs)
+                wall0, sim0 = loop.time(), self.engine.t
+            await asyncio.sleep(0)  # let datagrams in
+
+    def step(self, n_sub: int) -> None:
+        """One commander period: setpoint, physics, telemetry due at the new time."""
+        self.commander.update()
+        self.engine.advance(n_sub)
+        if not np.isfinite(self.engine.state.x).all():  # never seen; if it happens, fail safe
+            log.error("non-finite vehicle state at t=%.3f; resetting the vehicle", self.engine.t)
+            self.commander.disarm(force=True, reason="emulator fault")
+            self.engine.reset_on_ground(self.commander.home)
+        t = self.engine.t
+        home = self.commander.home_changed
+        self.commander.home_changed = False
+        for link in self.links.values():
+            for name in link.streams.take_due(t):
+                link.send(self.telemetry.builders[name]())
+            if home:
+                link.send(self.telemetry.home_position())
