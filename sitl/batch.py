@@ -12,8 +12,8 @@ from dataclasses import dataclass
 import numpy as np
 import numpy.typing as npt
 
-from sitl.engine import Engine
 from sitl import layout as L
+from sitl.engine import Engine
 from sitl.faults import Fault
 from sitl.fcparams import FCProfile, load_fc
 from sitl.vehicle import Vehicle, load_vehicle

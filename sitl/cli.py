@@ -11,7 +11,10 @@ from collections.abc import Sequence
 from pathlib import Path
 
 from sitl.faults import Fault, load_scenario, parse_fault_spec
+from sitl.mavlink.codec import MAV_PARAM_TYPE_INT32
 from sitl.mavlink.link import Address
+from sitl.mavlink.params import load_param_table
+from sitl.mavlink.server import PortInUseError, ServerOptions, SitlServer
 from sitl.yamlio import ParamsError
 
 log = logging.getLogger("sitl")
@@ -52,7 +55,7 @@ def build_parser() -> argparse.ArgumentParser:
                      "attitude_bias:roll_rad=-0.14 | wind:north_m_s=2,gust_m_s=1")
     run.add_argument("--scenario", type=Path, help="a scenario YAML file with a faults: list")
     run.add_argument("--tlog", type=Path, help="record every MAVLink packet in and out here")
-    run.add_argument("--bind", default="0.0.0.0", help="address to listen on (default 0.0.0.0)")  # noqa: S104
+    run.add_argument("--bind", default="0.0.0.0", help="address to listen on (default 0.0.0.0)")
     run.add_argument("--offboard-port", type=_port, help="offboard link local port (14580+i)")
     run.add_argument("--offboard-remote", type=_address, metavar="HOST:PORT",
                      help="offboard link destination (127.0.0.1:14540+i)")
@@ -71,11 +74,8 @@ def _faults(specs: Sequence[str], scenario: Path | None) -> list[Fault]:
     return faults
 
 
-async def _serve(server_options: object) -> int:
-    from sitl.mavlink.server import PortInUseError, ServerOptions, SitlServer
-
-    assert isinstance(server_options, ServerOptions)
-    server = SitlServer(server_options)
+async def _serve(o: ServerOptions) -> int:
+    server = SitlServer(o)
     try:
         await server.start()
     except PortInUseError as exc:
@@ -85,7 +85,6 @@ async def _serve(server_options: object) -> int:
     loop = asyncio.get_running_loop()
     for sig in (signal.SIGINT, signal.SIGTERM):
         loop.add_signal_handler(sig, stop.set)
-    o = server_options
     print(f"sitl: instance {o.instance}, system id {server.system_id}, vehicle "
           f"{server.vehicle.name}, fc {server.fc.name}, speed {o.speed:g}x", flush=True)
     for name, (port, remote) in o.ports.items():
@@ -105,19 +104,15 @@ async def _serve(server_options: object) -> int:
 def main(argv: Sequence[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     if args.command == "params":
-        from sitl.mavlink.params import load_param_table
-
         table = load_param_table(args.file)
         for name in table:
             spec = table.spec(name)
-            kind = "int" if spec.param_type == 6 else "float"
+            kind = "int" if spec.param_type == MAV_PARAM_TYPE_INT32 else "float"
             ro = " (read-only)" if spec.readonly else ""
             print(f"{name:16} {kind:5} {spec.default:>10g} {spec.unit:5} {spec.description}{ro}")
         return 0
     logging.basicConfig(level=args.log_level, stream=sys.stderr,
                         format="%(asctime)s %(levelname)s %(name)s: %(message)s")
-    from sitl.mavlink.server import ServerOptions
-
     try:
         options = ServerOptions(
             instance=args.instance, speed=args.speed, fc=args.fc, vehicle=args.vehicle,

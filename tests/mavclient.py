@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import contextlib
 import math
 import struct
 import time
@@ -60,11 +61,9 @@ class MavClient:
         while not cond():
             if time.monotonic() > end:
                 raise TimeoutError("condition not met")
-            try:
+            with contextlib.suppress(TimeoutError):
                 self.recv(("LOCAL_POSITION_NED", "HEARTBEAT", "EXTENDED_SYS_STATE"), 0.2,
                           every=every)
-            except TimeoutError:
-                pass
 
     def saw(self, kind: str, cond: Callable[[Any], bool], timeout: float = 3.0,
             every: Callable[[], None] | None = None) -> Any:

@@ -7,8 +7,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from sitl.engine import Engine
 from sitl import layout as L
+from sitl.engine import Engine
 from sitl.faults import (
     FAULT_KINDS,
     PAPER_TO_PX4_MOTOR,

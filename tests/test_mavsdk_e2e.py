@@ -23,13 +23,14 @@ pytestmark = pytest.mark.mavlink
 T = TypeVar("T")
 
 
-async def first(stream: AsyncIterator[T], pred: Callable[[T], bool], timeout: float) -> T:
+async def first(stream: AsyncIterator[T], pred: Callable[[T], object], within_s: float) -> T:
+    """The first item of a MAVSDK subscription that satisfies pred, within within_s seconds."""
     async def scan() -> T:
         async for item in stream:
             if pred(item):
                 return item
         raise AssertionError("stream ended")
-    return await asyncio.wait_for(scan(), timeout)
+    return await asyncio.wait_for(scan(), within_s)
 
 
 @dataclass
@@ -197,7 +198,7 @@ async def test_a_fault_set_as_a_parameter_mid_flight_changes_the_flight() -> Non
             after = watch.position.copy()
             shift = float(np.linalg.norm(after - before))
             assert shift > 0.15, f"the vehicle moved only {shift:.3f} m"
-            with pytest.raises(Exception, match="WRONG_TYPE|wrong|Wrong"):
+            with pytest.raises(Exception, match=r"WRONG_TYPE|wrong|Wrong"):
                 await param.set_param_int("SIM_THR_EFF3", 1)  # a float parameter
             await action.land()
             await first(tel.subscribe_armed(), lambda a: not a, 40.0)

@@ -9,9 +9,9 @@ from collections.abc import Sequence
 import numpy as np
 import pytest
 
+from sitl import layout as L
 from sitl.batch import Setpoints, fly, make_engine
 from sitl.engine import Engine
-from sitl import layout as L
 from sitl.engine.physics import rigid_body_step
 from sitl.faults import AttitudeBias, Fault, ThrustLoss, Wind
 from sitl.fcparams import FCProfile

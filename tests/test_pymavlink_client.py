@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import itertools
 import math
 
 import pytest
@@ -59,7 +60,7 @@ def test_pymavlink_parameters_commands_offboard_and_motor_failure() -> None:
             ack = c.command(sysid, mav.MAV_CMD_SET_MESSAGE_INTERVAL, 32, 250_000)
             assert ack.result == mav.MAV_RESULT_ACCEPTED
             stamps = [c.recv("LOCAL_POSITION_NED", 3.0).time_boot_ms for _ in range(7)]
-            gaps = [b - a for a, b in zip(stamps[1:], stamps[2:], strict=False)]  # after the switch
+            gaps = [b - a for a, b in itertools.pairwise(stamps[1:])]  # after the switch
             assert all(240 <= g <= 260 for g in gaps), gaps
 
             assert c.command(sysid, mav.MAV_CMD_COMPONENT_ARM_DISARM, 1).result == 0
@@ -106,9 +107,11 @@ def test_prearm_checks_refuse_arming_with_a_critical_battery() -> None:
         try:
             c.heartbeat()
             c.recv("HEARTBEAT", 10.0, lambda m: m.get_srcSystem() == sysid)
-            for name, value in ((b"SIM_BAT_MIN_PCT", 2.0), (b"SIM_BAT_DRAIN", 2.0)):
-                c.mav.param_set_send(sysid, 1, name, value, mav.MAV_PARAM_TYPE_REAL32)
-                c.recv("PARAM_VALUE", 5.0, lambda m, n=name: m.param_id == n.decode())
+            for name, value in (("SIM_BAT_MIN_PCT", 2.0), ("SIM_BAT_DRAIN", 2.0)):
+                c.mav.param_set_send(sysid, 1, name.encode(), value, mav.MAV_PARAM_TYPE_REAL32)
+                echo = c.recv("PARAM_VALUE", 5.0, lambda m: m.param_id in ("SIM_BAT_MIN_PCT",
+                                                                        "SIM_BAT_DRAIN"))
+                assert (echo.param_id, echo.param_value) == (name, value)
             assert c.command(sysid, mav.MAV_CMD_COMPONENT_ARM_DISARM, 1).result == 0
             c.wait_for(lambda: (m := c.last("SYS_STATUS")) is not None and m.battery_remaining < 5,
                        10.0)

@@ -14,8 +14,8 @@ from dataclasses import dataclass
 import numpy as np
 from pymavlink.dialects.v20 import common as mav
 
-from sitl.engine import Engine
 from sitl import layout as L
+from sitl.engine import Engine
 from sitl.mavlink.modes import NEEDS_RC, FlightMode
 from sitl.mavlink.navigator import Hold, Land, Return, Setpoint, Takeoff, Task
 from sitl.mavlink.params import ParamTable

@@ -14,9 +14,9 @@ from typing import Any
 import numpy as np
 from pymavlink.dialects.v20 import common as mav
 
+from sitl import layout as L
 from sitl.config import load_sim_config
 from sitl.engine import Engine
-from sitl import layout as L
 from sitl.faults import Fault, Wind
 from sitl.fcparams import load_fc
 from sitl.mavlink.commander import Commander

@@ -1,0 +1,101 @@
+"""`sitl run` as users run it: clean exits, clear errors, lockstep time, telemetry logs."""
+
+from __future__ import annotations
+
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+from pymavlink import mavutil
+from pymavlink.dialects.v20 import common as mav
+
+from tests.mavclient import MavClient
+from tests.support import sitl_process
+
+pytestmark = pytest.mark.mavlink
+
+
+def _run(*args: str) -> subprocess.CompletedProcess[str]:
+    return subprocess.run([sys.executable, "-m", "sitl", *args], capture_output=True, text=True,
+                          timeout=120, check=False)
+
+
+@pytest.mark.parametrize(("args", "message"), [
+    (["run", "--fault", "thrust_loss:rotor=7,efficiency=0.5"], "rotor must be 1..4"),
+    (["run", "--fault", "nonsense"], "unknown fault kind 'nonsense'"),
+    (["run", "--vehicle", "concorde"], "no vehicle named 'concorde'"),
+    (["run", "--fc", "lqr"], "no fc named 'lqr'"),
+    (["run", "--speed", "0"], "speed must lie in"),
+    (["run", "--instance", "300"], "instance must lie in 0..253"),
+    (["run", "--scenario", "/nonexistent.yaml"], "cannot read"),
+    (["run", "--offboard-remote", "nohost"], "expected HOST:PORT"),
+])
+def test_bad_arguments_exit_2_with_the_reason(args: list[str], message: str) -> None:
+    result = _run(*args)
+    assert result.returncode == 2
+    assert message in result.stderr
+
+
+def test_sigint_and_sigterm_exit_0_and_a_busy_port_is_named() -> None:
+    with sitl_process() as sitl:  # the context manager stops it with SIGTERM and checks 0
+        clash = _run("run", "--instance", str(sitl.instance))
+        assert clash.returncode == 2
+        assert f"UDP 0.0.0.0:{14580 + sitl.instance}" in clash.stderr
+    with sitl_process() as sitl:
+        assert sitl.stop(signal.SIGINT) == 0
+        assert "sitl: stopped" in "\n".join(sitl.output)
+
+
+def test_params_command_lists_px4_names() -> None:
+    result = _run("params")
+    assert result.returncode == 0
+    assert "COM_OF_LOSS_T" in result.stdout and "SIM_THR_EFF4" in result.stdout
+
+
+def test_speed_factor_runs_simulated_time_fast_with_wall_clock_heartbeats() -> None:
+    """At --speed 8: time_boot_ms advances ~8x the wall clock; heartbeats stay 1 per second."""
+    with sitl_process(speed=8.0) as sitl:
+        c = MavClient(sitl.offboard_port)
+        try:
+            c.heartbeat()
+            first = c.recv("HEARTBEAT", 10.0, lambda m: m.get_srcSystem() == sitl.system_id)
+            t0 = time.monotonic()
+            boot0 = c.recv("LOCAL_POSITION_NED", 2.0).time_boot_ms
+            beats = 0
+            while time.monotonic() - t0 < 4.0:
+                c.recv("HEARTBEAT", 3.0, lambda m: m.get_srcSystem() == sitl.system_id)
+                beats += 1
+            wall = time.monotonic() - t0
+            boot1 = c.recv("LOCAL_POSITION_NED", 2.0).time_boot_ms
+            ratio = (boot1 - boot0) / 1000.0 / wall
+            assert 6.5 < ratio < 9.0, f"simulated/wall time ratio {ratio:.2f}"
+            assert 3 <= beats <= 5, f"{beats} heartbeats in {wall:.1f} s"
+            assert first.type == mav.MAV_TYPE_QUADROTOR
+        finally:
+            c.close()
+
+
+def test_tlog_records_packets_in_and_out_for_standard_tools(tmp_path: Path) -> None:
+    path = tmp_path / "flight.tlog"
+    with sitl_process("--tlog", str(path), speed=2.0) as sitl:
+        c = MavClient(sitl.offboard_port)
+        try:
+            c.heartbeat()
+            c.recv("HEARTBEAT", 10.0, lambda m: m.get_srcSystem() == sitl.system_id)
+            c.command(sitl.system_id, 31001)
+            time.sleep(0.5)
+        finally:
+            c.close()
+    log = mavutil.mavlink_connection(str(path))
+    kinds: dict[str, int] = {}
+    stamps = []
+    while (m := log.recv_match()) is not None:
+        kinds[m.get_type()] = kinds.get(m.get_type(), 0) + 1
+        stamps.append(m._timestamp)
+    assert kinds.get("HEARTBEAT", 0) >= 2  # ours out, the client's in
+    assert kinds.get("COMMAND_LONG") == 1 and kinds.get("COMMAND_ACK") == 1
+    assert kinds.get("LOCAL_POSITION_NED", 0) > 10
+    assert stamps == sorted(stamps) and abs(stamps[-1] - time.time()) < 60
