@@ -52,7 +52,8 @@ def test_sigint_and_sigterm_exit_0_and_a_busy_port_is_named() -> None:
 def test_params_command_lists_px4_names() -> None:
     result = _run("params")
     assert result.returncode == 0
-    assert "COM_OF_LOSS_T" in result.stdout and "SIM_THR_EFF4" in result.stdout
+    assert "COM_OF_LOSS_T" in result.stdout
+    assert "SIM_THR_EFF4" in result.stdout
 
 
 def test_speed_factor_runs_simulated_time_fast_with_wall_clock_heartbeats() -> None:
@@ -96,6 +97,8 @@ def test_tlog_records_packets_in_and_out_for_standard_tools(tmp_path: Path) -> N
         kinds[m.get_type()] = kinds.get(m.get_type(), 0) + 1
         stamps.append(m._timestamp)
     assert kinds.get("HEARTBEAT", 0) >= 2  # ours out, the client's in
-    assert kinds.get("COMMAND_LONG") == 1 and kinds.get("COMMAND_ACK") == 1
+    assert kinds.get("COMMAND_LONG") == 1
+    assert kinds.get("COMMAND_ACK") == 1
     assert kinds.get("LOCAL_POSITION_NED", 0) > 10
-    assert stamps == sorted(stamps) and abs(stamps[-1] - time.time()) < 60
+    assert stamps == sorted(stamps)
+    assert abs(stamps[-1] - time.time()) < 60

@@ -70,6 +70,7 @@ class Engine:
     fc: FCProfile
     n: int = 1
     physics_rate_hz: float = 500.0
+    threads: int | None = None  # worker threads for large batches; None = one per CPU
     state: SimState = field(init=False)
 
     def __post_init__(self) -> None:
@@ -195,7 +196,7 @@ class Engine:
             return
         s = self.state
         args = (s.x, s.mem, s.sp, s.faults, s.gusts, self._vc, self._gains, s.t, self.dt, n_steps)
-        workers = min(os.cpu_count() or 1, self.n)
+        workers = min(self.threads or os.cpu_count() or 1, self.n)
         if workers > 1 and self.n * n_steps >= _PARALLEL_MIN_VEHICLE_STEPS:
             bounds = np.linspace(0, self.n, workers + 1).astype(int)
             jobs = [_pool().submit(advance_rows, *args, int(a), int(b))

@@ -38,7 +38,7 @@ def setpoint_from_local_ned(msg: Any, position: np.ndarray, yaw: float) -> Setpo
     if frame not in _LOCAL_FRAMES:
         return f"frame {frame} unsupported"
     used = [not mask & (1 << b) for b in range(12)]
-    if any(used[6:9]) and used[9] is False:
+    if any(used[6:9]) and mask & (1 << 9):  # bit 9 set: the acceleration fields are a force
         return "force setpoints unsupported"
     raw = [msg.x, msg.y, msg.z, msg.vx, msg.vy, msg.vz, msg.afx, msg.afy, msg.afz]
     values = [float(v) if used[i] else math.nan for i, v in enumerate(raw)]

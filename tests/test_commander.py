@@ -1,0 +1,139 @@
+"""The commander without a network: modes, failsafes, auto-disarm and geofence, in sim time."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from sitl.faults import ThrustLoss
+from sitl.mavlink.commander import ACCEPTED, DENIED, REJECTED
+from sitl.mavlink.modes import FlightMode
+from sitl.mavlink.navigator import Setpoint
+from sitl.mavlink.server import ServerOptions, SitlServer
+
+
+class Sim:
+    """A SitlServer without sockets, stepped by hand; STATUSTEXTs land in `texts`."""
+
+    def __init__(self, **options: object) -> None:
+        self.server = SitlServer(ServerOptions(**options))  # type: ignore[arg-type]
+        self.texts: list[str] = []
+        self.c = self.server.commander
+        self.c.emit = lambda _sev, text: self.texts.append(text)
+        self.e = self.server.engine
+
+    def run(self, seconds: float, offboard: Setpoint | None = None) -> None:
+        n_sub = self.server.config.commander_substeps
+        for _ in range(round(seconds * self.server.config.commander_rate_hz)):
+            if offboard is not None:
+                self.c.offboard_setpoint(offboard)
+            self.server.step(n_sub)
+
+    @property
+    def z(self) -> float:
+        return float(self.e.position[0, 2])
+
+
+def _airborne(sim: Sim, altitude: float = 3.0) -> None:
+    sim.server.params.set("MIS_TAKEOFF_ALT", altitude)
+    assert sim.c.arm() == ACCEPTED
+    assert sim.c.takeoff(math.nan) == ACCEPTED
+    sim.run(8.0)
+    assert sim.c.mode == FlightMode.AUTO_LOITER  # takeoff ends in Hold by itself
+    assert sim.z == pytest.approx(-altitude, abs=0.1)
+
+
+def test_takeoff_then_hold_then_land_and_auto_disarm() -> None:
+    sim = Sim()
+    assert sim.c.landed
+    assert sim.c.landed_state == 1
+    _airborne(sim)
+    assert "Takeoff detected" in sim.texts
+    assert sim.c.disarm() == DENIED  # not in the air
+    assert sim.c.set_mode(FlightMode.AUTO_LAND) == ACCEPTED
+    sim.run(1.0)
+    assert sim.c.landed_state == 4  # LANDING
+    sim.run(10.0)
+    assert not sim.c.armed  # COM_DISARM_LAND after touchdown
+    assert "Disarmed by landing" in sim.texts
+    assert sim.z == 0.0
+
+
+def test_preflight_auto_disarm_and_mode_refusals() -> None:
+    sim = Sim()
+    assert sim.c.set_mode(FlightMode.POSCTL) == REJECTED  # no RC in SITL
+    assert sim.c.set_mode(FlightMode.OFFBOARD) == REJECTED  # no setpoint stream
+    assert sim.c.takeoff(math.nan) == REJECTED  # disarmed
+    assert sim.c.arm() == ACCEPTED
+    sim.run(11.0)
+    assert not sim.c.armed
+    assert "Disarmed by auto preflight disarming" in sim.texts
+    assert sim.z == 0.0  # armed on the ground at idle: it never left
+
+
+@pytest.mark.parametrize(("action", "mode"), [(0, FlightMode.AUTO_RTL), (3, FlightMode.AUTO_RTL),
+                                              (4, FlightMode.AUTO_LAND), (5, FlightMode.AUTO_LOITER)])
+def test_offboard_loss_runs_com_obl_rc_act_after_com_of_loss_t(action: int, mode: FlightMode) -> None:
+    sim = Sim()
+    sim.server.params.set("COM_OBL_RC_ACT", action)
+    _airborne(sim)
+    hold = Setpoint((1.0, 0.0, -3.0), (0.0, 0.0, 0.0))
+    sim.run(0.2, offboard=hold)
+    assert sim.c.set_mode(FlightMode.OFFBOARD) == ACCEPTED
+    sim.run(3.0, offboard=hold)
+    assert sim.c.mode == FlightMode.OFFBOARD
+    sim.run(0.95)  # setpoints stop: nothing yet within COM_OF_LOSS_T = 1 s
+    assert sim.c.mode == FlightMode.OFFBOARD
+    sim.run(0.1)
+    assert sim.c.mode == mode
+    assert sim.c.failsafe
+    assert sim.c.system_status == 5  # MAV_STATE_CRITICAL
+
+
+def test_return_climbs_flies_home_and_lands() -> None:
+    sim = Sim()
+    sim.server.params.set("RTL_RETURN_ALT", 6.0)
+    _airborne(sim)
+    far = Setpoint((8.0, 6.0, -3.0), (0.0, 0.0, 0.0))
+    sim.run(0.2, offboard=far)
+    sim.c.set_mode(FlightMode.OFFBOARD)
+    sim.run(12.0, offboard=far)
+    assert np.allclose(sim.e.position[0], [8.0, 6.0, -3.0], atol=0.1)
+    assert sim.c.set_mode(FlightMode.AUTO_RTL) == ACCEPTED
+    peak = 0.0
+    for _ in range(60):
+        sim.run(0.5)
+        peak = min(peak, sim.z)
+    assert peak == pytest.approx(-6.0, abs=0.3)  # climbed to RTL_RETURN_ALT first
+    assert np.hypot(*sim.e.position[0, :2]) < 0.3
+    assert sim.z == 0.0
+    assert not sim.c.armed
+
+
+def test_geofence_refuses_far_setpoints_and_holds_on_a_breach() -> None:
+    sim = Sim()
+    sim.server.params.set("GF_MAX_HOR_DIST", 10.0)
+    _airborne(sim)
+    assert not sim.c.offboard_setpoint(Setpoint((50.0, 0.0, -3.0)))
+    assert "Geofence: setpoint outside the fence refused" in sim.texts
+    # a velocity setpoint carries it out of the fence: GF_ACTION 2 = Hold
+    out = Setpoint(velocity=(4.0, 0.0, 0.0), position=(math.nan, math.nan, -3.0))
+    sim.run(0.2, offboard=out)
+    sim.c.set_mode(FlightMode.OFFBOARD)
+    sim.run(6.0, offboard=out)
+    assert sim.c.mode == FlightMode.AUTO_LOITER
+    assert "Geofence violated" in sim.texts
+    assert np.hypot(*sim.e.position[0, :2]) < 13.0
+
+
+def test_sim_parameters_show_the_configured_faults_and_drive_them() -> None:
+    sim = Sim(faults=[ThrustLoss.paper(2, 0.7)])
+    assert sim.server.params["SIM_THR_EFF3"] == 0.7  # the paper's propeller 2 is PX4 motor 3
+    assert sim.server.params.set("SIM_FLT_RAMP", 2.0) is None
+    assert sim.server.params.set("SIM_THR_EFF3", 0.5) is None
+    sim.run(1.0)
+    assert sim.e.channel(2) == pytest.approx(0.6, abs=0.01)  # halfway along the 2 s ramp
+    assert sim.server.params.set("SIM_THR_EFF3", 1.5) is not None  # out of range: refused
+    assert sim.server.params["SIM_THR_EFF3"] == 0.5
