@@ -102,3 +102,18 @@ def test_tlog_records_packets_in_and_out_for_standard_tools(tmp_path: Path) -> N
     assert kinds.get("LOCAL_POSITION_NED", 0) > 10
     assert stamps == sorted(stamps)
     assert abs(stamps[-1] - time.time()) < 60
+
+
+def test_instances_run_side_by_side_with_their_own_ids_and_ports() -> None:
+    with sitl_process() as a, sitl_process("--fc", "pd") as b:
+        assert a.instance != b.instance
+        for sitl in (a, b):
+            c = MavClient(sitl.offboard_port)
+            try:
+                c.heartbeat()
+                hb = c.recv("HEARTBEAT", 10.0)
+                assert hb.get_srcSystem() == sitl.system_id  # only its own vehicle on its port
+                c.mav.param_request_read_send(sitl.system_id, 1, b"MAV_SYS_ID", -1)
+                assert c.recv("PARAM_VALUE", 3.0).get_srcSystem() == sitl.system_id
+            finally:
+                c.close()
