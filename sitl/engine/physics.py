@@ -13,7 +13,7 @@ import numpy.typing as npt
 from numba import njit
 
 from sitl import layout as L
-from sitl.engine.quat import qmul, rot
+from sitl.engine.quat import qmul, rot, yaw_of
 from sitl.vehicle import VehicleConst
 
 LAND_REST = 1e-6  # m: within this of the ground the vehicle counts as touching it
@@ -117,7 +117,7 @@ def rigid_body_step(i: int, X: npt.NDArray[np.float64], M: npt.NDArray[np.float6
         if az >= 0.0:
             vx = vy = vz = 0.0
             wx = wy = wz = 0.0
-            yaw = math.atan2(2.0 * (qw * qz + qx * qy), 1.0 - 2.0 * (qy * qy + qz * qz))
+            yaw = yaw_of(qw, qx, qy, qz)
             qw, qx, qy, qz = math.cos(0.5 * yaw), 0.0, 0.0, math.sin(0.5 * yaw)
             ax = ay = az = 0.0
             M[i, L.CONTACT_T] += dt

@@ -16,6 +16,7 @@ from pymavlink.dialects.v20 import common as mav
 
 from sitl import layout as L
 from sitl.engine import Engine
+from sitl.engine.quat import yaw_of
 from sitl.mavlink.modes import NEEDS_RC, FlightMode
 from sitl.mavlink.navigator import Hold, Land, Return, Setpoint, Takeoff, Task
 from sitl.mavlink.params import ParamTable
@@ -246,9 +247,10 @@ class Commander:
         return sp
 
     # ------------------------------------------------------------------ internals
-    def _yaw(self) -> float:
-        q = self.engine.quaternion[0]
-        return math.atan2(2.0 * (q[0] * q[3] + q[1] * q[2]), 1.0 - 2.0 * (q[2] ** 2 + q[3] ** 2))
+    @property
+    def yaw(self) -> float:
+        """Current heading, rad."""
+        return float(yaw_of(*(float(c) for c in self.engine.quaternion[0])))
 
     def _position(self) -> tuple[float, float, float]:
         p = self.engine.position[0]
@@ -257,7 +259,7 @@ class Commander:
     def _enter(self, mode: FlightMode, target: tuple[float, float, float] | None = None) -> None:
         p = self._position()
         home = (float(self.home[0]), float(self.home[1]), float(self.home[2]))
-        yaw = self._yaw()
+        yaw = self.yaw
         land = Land((p[0], p[1]), home[2], self.params["MPC_LAND_ALT1"],
                     self.params["MPC_LAND_SPEED"], self.params["MPC_Z_VEL_MAX_DN"], yaw)
         self._task = None

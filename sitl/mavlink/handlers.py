@@ -194,10 +194,7 @@ class Dispatcher:
     def set_position_target(self, _link: Link, msg: Any) -> None:
         if not self.for_us(msg):
             return
-        e = self.server.engine
-        q = e.quaternion[0]
-        yaw = math.atan2(2.0 * (q[0] * q[3] + q[1] * q[2]), 1.0 - 2.0 * (q[2] ** 2 + q[3] ** 2))
-        sp = setpoint_from_local_ned(msg, e.position[0], yaw)
+        sp = setpoint_from_local_ned(msg, self.server.engine.position[0], self.commander.yaw)
         if isinstance(sp, str):
             self.ignored[f"SET_POSITION_TARGET_LOCAL_NED ({sp})"] = (
                 self.ignored.get(f"SET_POSITION_TARGET_LOCAL_NED ({sp})", 0) + 1)
