@@ -1,12 +1,138 @@
-"""`companion`: the command line of the companion process (its commands land with their issues)."""
+"""`companion`: the command line of the companion (offline stage commands for now)."""
 
 from __future__ import annotations
 
+import argparse
+import logging
 import sys
 from collections.abc import Sequence
+from pathlib import Path
+
+from companion.yamlfile import FileError
+
+log = logging.getLogger("companion")
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(prog="companion", description=__doc__)
+    p.add_argument("--log-level", default="INFO", choices=["DEBUG", "INFO", "WARNING", "ERROR"])
+    sub = p.add_subparsers(dest="command", required=True)
+
+    d = sub.add_parser("dataset", help="fly training references under training faults (SITL batch)")
+    d.add_argument("--faults", type=Path, required=True,
+                   help="a dataset spec: tasks (faults) and trajectories (params/datasets/*.yaml)")
+    d.add_argument("--out", type=Path, required=True, help="dataset directory to write")
+    d.add_argument("--fc", help="override the spec's flight-controller profile (px4, pd)")
+    d.add_argument("--vehicle", help="override the spec's vehicle")
+    d.add_argument("--seed", type=int, help="override the spec's seed")
+
+    t = sub.add_parser("train", help="meta-train a model on a dataset (needs the train extra)")
+    t.add_argument("--data", type=Path, required=True, help="a dataset directory")
+    t.add_argument("--out", type=Path, required=True, help="model directory, e.g. params/models/NAME")
+    t.add_argument("--features", default="paper", help="feature set (paper, paper_residual, state, ...)")
+    t.add_argument("--mode", default="gradient", choices=["gradient", "closed_form", "pretrain"],
+                   help="gradient = MAML (the paper), closed_form = meta-learned ridge last layer, "
+                   "pretrain = multi-task baseline")
+    t.add_argument("--first-order", action="store_true", help="first-order MAML")
+    t.add_argument("--iterations", type=int, help="override params/learning.yaml")
+    t.add_argument("--config", type=Path, help="another learning.yaml")
+    t.add_argument("--seed", type=int, help="override the config's seed")
+
+    r = sub.add_parser("predict-report", help="one-step and 5-step prediction errors of every "
+                       "predictor on the held-out test faults (needs the train extra)")
+    r.add_argument("--data", type=Path, required=True, help="a training dataset directory")
+    r.add_argument("--features", default="paper,state", help="comma-separated feature sets")
+    r.add_argument("--iterations", type=int, help="override params/learning.yaml")
+    r.add_argument("--out", type=Path, default=Path("out/prediction"))
+    r.add_argument("--scenarios", help="comma-separated scenario names (default F1*, F2*, bias-0.14)")
+
+    m = sub.add_parser("models", help="rebuild the shipped models (params/models.yaml)")
+    m.add_argument("action", choices=["rebuild", "list"])
+    m.add_argument("--only", help="comma-separated model names")
+    m.add_argument("--work", type=Path, default=Path("out/datasets"), help="where datasets go")
+    return p
+
+
+def _dataset(args: argparse.Namespace) -> int:
+    from companion.learning.dataset import generate, load_spec
+
+    spec = load_spec(args.faults)
+    ds = generate(spec, fc=args.fc, vehicle=args.vehicle, seed=args.seed)
+    ds.save(args.out)
+    print(f"companion: dataset {spec.name}: {len(spec.tasks)} tasks, {ds.n_flights} flights, "
+          f"{ds.meta['simulated_s']:.0f} simulated s, fc {ds.meta['fc']} -> {args.out}")
+    return 0
+
+
+def _train(args: argparse.Namespace) -> int:
+    from dataclasses import replace
+
+    from companion.learning.config import load_learning_config
+    from companion.learning.dataset import load_dataset
+    from companion.learning.training import train_model
+
+    cfg = load_learning_config(args.config)
+    if args.first_order:
+        cfg = replace(cfg, first_order=True)
+    if args.seed is not None:
+        cfg = replace(cfg, seed=args.seed)
+    ds = load_dataset(args.data)
+    model = train_model(ds, cfg, features=args.features, mode=args.mode,
+                        iterations=args.iterations, progress=sys.stderr.isatty())
+    model.save(args.out)
+    for line in ds.cleaning:
+        print(f"companion: dataset cleaning: {line}", file=sys.stderr)
+    print(f"companion: {args.mode} model on {args.features} features -> {args.out} "
+          f"(validation loss after adaptation {model.meta['metrics']['validation_adapted']:.4f})")
+    return 0
+
+
+def _report(args: argparse.Namespace) -> int:
+    from companion.learning.config import load_learning_config
+    from companion.learning.dataset import load_dataset
+    from companion.learning.report import markdown, prediction_report, verdicts, write_report
+
+    ds = load_dataset(args.data)
+    rows = prediction_report(ds, load_learning_config(), feature_sets=args.features.split(","),
+                             iterations=args.iterations,
+                             scenarios=args.scenarios.split(",") if args.scenarios else None,
+                             progress=sys.stderr.isatty())
+    write_report(rows, args.out)
+    print(markdown(rows))
+    for v in verdicts(rows):
+        print(f"NOT BEATEN: {v}")
+    print(f"companion: wrote {args.out}/prediction.md and prediction.json")
+    return 0
+
+
+def _models(args: argparse.Namespace) -> int:
+    from companion.learning.shipped import list_models, rebuild
+
+    if args.action == "list":
+        for line in list_models():
+            print(line)
+        return 0
+    rebuild(args.work, only=args.only.split(",") if args.only else None)
+    return 0
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    args = list(sys.argv[1:] if argv is None else argv)
-    print("companion: no commands yet; the SITL is `sitl run` (see README.md)", file=sys.stderr)
-    return 2 if args else 0
+    args = build_parser().parse_args(argv)
+    logging.basicConfig(level=args.log_level, stream=sys.stderr,
+                        format="%(asctime)s %(levelname)s %(name)s: %(message)s")
+    handlers = {"dataset": _dataset, "train": _train, "predict-report": _report, "models": _models}
+    try:
+        return handlers[args.command](args)
+    except ModuleNotFoundError as exc:
+        if exc.name in ("torch", "tqdm"):
+            print(f"companion: {args.command} needs the training extra: pip install -e '.[train]'",
+                  file=sys.stderr)
+            return 2
+        raise
+    except (FileError, ValueError, FileNotFoundError) as exc:
+        print(f"companion: {exc}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

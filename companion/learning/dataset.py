@@ -1,0 +1,231 @@
+"""Datasets: the SITL batch mode flies every training reference under every training fault.
+
+A dataset directory holds `data.npz` (per-step arrays of all flights, concatenated) and
+`meta.json` (dt, tasks with their faults, controller profile, vehicle, seed, code revision).
+Arrays, S samples over F flights, NED, SI units:
+  flight_offsets (F+1,)  sample range of flight f: [offsets[f], offsets[f+1])
+  flight_task    (F,)    task index of flight f
+  t (S,) s; p, v (S,3) m, m/s; q (S,4) attitude [w,x,y,z]; w (S,3) body rates rad/s
+  sp, sp_v (S,3)         setpoint sent at step k (it targets k+1); NaN on a flight's last step
+  ref_p, ref_v, ref_a    the desired trajectory at k+1 (sp without the perturbation)
+"""
+
+from __future__ import annotations
+
+import datetime as dt_
+import json
+import subprocess
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, cast
+
+import numpy as np
+import numpy.typing as npt
+
+from companion.learning.features import FeatureSet, flight_samples
+from companion.learning.tasks import Task, listed_tasks, random_tasks
+from companion.learning.training_sets import FlightPlan, TrajectorySet
+from sitl.batch import Setpoints, fly, make_engine
+from sitl.engine import Engine
+from sitl.yamlio import ParamsError, load_located
+
+Array = npt.NDArray[np.float64]
+FORMAT = "meta-tracking-dataset"
+VERSION = 1
+PER_SAMPLE = ("t", "p", "v", "q", "w", "sp", "sp_v", "ref_p", "ref_v", "ref_a")
+WIDTH = {"t": 0, "p": 3, "v": 3, "q": 4, "w": 3, "sp": 3, "sp_v": 3, "ref_p": 3, "ref_v": 3,
+         "ref_a": 3}
+
+
+class DatasetError(ValueError):
+    """A dataset is missing, corrupt or inconsistent; the message says what and where."""
+
+
+@dataclass(frozen=True)
+class DatasetSpec:
+    name: str
+    vehicle: str
+    fc: str
+    setpoint_rate_hz: float
+    seed: int
+    trajectories: TrajectorySet
+    tasks: list[Task]
+    source: Path
+
+
+def load_spec(path: str | Path, root: Path | None = None) -> DatasetSpec:
+    doc = load_located(path)
+    d = doc.data
+    if not isinstance(d, dict):
+        raise ParamsError(f"{doc.where()}: expected a mapping")
+    for key in ("name", "vehicle", "fc", "setpoint_rate_hz", "trajectories"):
+        if key not in d:
+            raise ParamsError(f"{doc.path}: missing key {key!r}")
+    if ("tasks" in d) == ("random_tasks" in d):
+        raise ParamsError(f"{doc.path}: give exactly one of tasks (a list) or random_tasks")
+    base = root or Path(path).resolve().parents[2]  # params/datasets/x.yaml -> repository
+    traj_path = Path(d["trajectories"])
+    traj = TrajectorySet(traj_path if traj_path.is_absolute() else base / traj_path)
+    tasks = listed_tasks(doc) if "tasks" in d else random_tasks(doc)
+    return DatasetSpec(str(d["name"]), str(d["vehicle"]), str(d["fc"]),
+                       float(d["setpoint_rate_hz"]), int(d.get("seed", 0)), traj, tasks,
+                       Path(path))
+
+
+def code_revision() -> str:
+    here = Path(__file__).resolve().parent
+    try:
+        rev = subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=here, capture_output=True,
+                             text=True, check=True, timeout=5).stdout.strip()
+        dirty = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no"], cwd=here,
+                               capture_output=True, text=True, check=True, timeout=5).stdout.strip()
+    except (OSError, subprocess.SubprocessError):
+        return "unknown"
+    return rev + ("-dirty" if dirty else "")
+
+
+@dataclass
+class Dataset:
+    arrays: dict[str, Array]
+    meta: dict[str, Any]
+    cleaning: list[str] = field(default_factory=list)  # what was dropped on load, and why
+
+    @property
+    def dt(self) -> float:
+        return float(self.meta["dt"])
+
+    @property
+    def task_names(self) -> list[str]:
+        return [t["name"] for t in self.meta["tasks"]]
+
+    @property
+    def n_flights(self) -> int:
+        return len(self.arrays["flight_task"])
+
+    def flight(self, f: int) -> dict[str, Array]:
+        a, b = self.arrays["flight_offsets"][f], self.arrays["flight_offsets"][f + 1]
+        return {k: self.arrays[k][a:b] for k in PER_SAMPLE}
+
+    def samples(self, fs: FeatureSet) -> list[list[tuple[Array, Array]]]:
+        """Per task, per flight: (x, y) of every valid step; rows with NaN are dropped and
+        reported in `cleaning` (never silently used)."""
+        out: list[list[tuple[Array, Array]]] = [[] for _ in self.task_names]
+        for f in range(self.n_flights):
+            fl = self.flight(f)
+            x, y = flight_samples(fs, fl["p"], fl["v"], fl["sp"], fl["sp_v"], fl["ref_a"], self.dt)
+            ok = np.isfinite(x).all(axis=1) & np.isfinite(y).all(axis=1)
+            if not ok.all():
+                task = self.task_names[int(self.arrays["flight_task"][f])]
+                self.cleaning.append(f"flight {f} (task {task}): dropped {int((~ok).sum())} of "
+                                     f"{ok.size} samples with NaN or infinite values")
+            out[int(self.arrays["flight_task"][f])].append((x[ok], y[ok]))
+        return out
+
+    def save(self, directory: str | Path) -> Path:
+        d = Path(directory)
+        d.mkdir(parents=True, exist_ok=True)
+        np.savez_compressed(d / "data.npz", **cast(dict[str, Any], self.arrays))
+        (d / "meta.json").write_text(json.dumps(self.meta, indent=2) + "\n")
+        return d
+
+
+def load_dataset(directory: str | Path) -> Dataset:
+    d = Path(directory)
+    for name in ("data.npz", "meta.json"):
+        if not (d / name).is_file():
+            raise DatasetError(f"{d}: missing {name} (not a dataset directory?)")
+    try:
+        meta = json.loads((d / "meta.json").read_text())
+    except json.JSONDecodeError as exc:
+        raise DatasetError(f"{d / 'meta.json'}: not valid JSON: {exc}") from None
+    if meta.get("format") != FORMAT or meta.get("version") != VERSION:
+        raise DatasetError(f"{d / 'meta.json'}: not a {FORMAT} version {VERSION} file")
+    try:
+        with np.load(d / "data.npz", allow_pickle=False) as z:
+            arrays = {k: np.asarray(z[k]) for k in z.files}
+    except Exception as exc:  # a damaged zip raises many kinds
+        raise DatasetError(f"{d / 'data.npz'}: cannot read: {exc}") from None
+    for key in ("flight_offsets", "flight_task", *PER_SAMPLE):
+        if key not in arrays:
+            raise DatasetError(f"{d / 'data.npz'}: missing array {key!r}")
+    offsets, task = arrays["flight_offsets"], arrays["flight_task"]
+    n_tasks = len(meta.get("tasks", []))
+    if len(offsets) != len(task) + 1 or offsets[0] != 0 or (np.diff(offsets) < 0).any():
+        raise DatasetError(f"{d}: flight_offsets do not describe {len(task)} flights")
+    if len(task) and (task.min() < 0 or task.max() >= n_tasks):
+        raise DatasetError(f"{d}: flight_task refers to tasks outside the {n_tasks} in meta.json")
+    n = int(offsets[-1])
+    for key in PER_SAMPLE:
+        want = (n,) if WIDTH[key] == 0 else (n, WIDTH[key])
+        if arrays[key].shape != want:
+            raise DatasetError(f"{d / 'data.npz'}: {key} has shape {arrays[key].shape}, "
+                               f"expected {want} (arrays of different lengths)")
+        arrays[key] = arrays[key].astype(np.float64)
+    if not 0 < float(meta.get("dt", 0)) < 1:
+        raise DatasetError(f"{d / 'meta.json'}: dt {meta.get('dt')!r} is not a setpoint period")
+    return Dataset(arrays, meta)
+
+
+def _setpoints(plans: list[FlightPlan], period: float, n_steps: int) -> dict[str, Array]:
+    """Per step k and flight: the setpoint (targets t_{k+1}) and the unperturbed reference."""
+    t_next = (np.arange(n_steps, dtype=np.float64) + 1.0) * period
+    shape = (n_steps, len(plans), 3)
+    out = {k: np.empty(shape) for k in ("sp", "sp_v", "ref_p", "ref_v", "ref_a")}
+    for f, plan in enumerate(plans):
+        p, v, a = plan.trajectory.sample(t_next)
+        out["ref_p"][:, f], out["ref_v"][:, f], out["ref_a"][:, f] = p, v, a
+        if plan.perturbation is not None:
+            d, dd = plan.perturbation.offset(t_next)
+            p, v = p + d, v + dd
+        out["sp"][:, f], out["sp_v"][:, f] = p, v
+    return out
+
+
+def generate(spec: DatasetSpec, *, fc: str | None = None, vehicle: str | None = None,
+             seed: int | None = None) -> Dataset:
+    """Fly every task's flights in one batch; return the dataset (not yet saved)."""
+    seed = spec.seed if seed is None else seed
+    rng = np.random.default_rng(seed)
+    plans: list[FlightPlan] = []
+    owner: list[int] = []
+    for i in range(len(spec.tasks)):
+        for plan in spec.trajectories.plans(rng):
+            plans.append(plan)
+            owner.append(i)
+    period = 1.0 / spec.setpoint_rate_hz
+    lengths = [round(p.duration / period) + 1 for p in plans]  # samples per flight
+    n_steps = max(lengths) - 1
+    starts = np.array([p.trajectory.position(0.0) for p in plans])
+    engine = make_engine([spec.tasks[i].faults for i in owner], vehicle=vehicle or spec.vehicle,
+                         fc=fc or spec.fc, start=starts)
+    engine.velocity[:] = np.array([p.start_velocity for p in plans])
+    sp = _setpoints(plans, period, n_steps)
+
+    def steer(k: int, _engine: Engine) -> Setpoints:
+        return Setpoints(position=sp["sp"][k], velocity=sp["sp_v"][k])
+
+    h = fly(engine, steer, duration_s=n_steps * period, setpoint_rate_hz=spec.setpoint_rate_hz)
+    chunks: dict[str, list[Array]] = {k: [] for k in PER_SAMPLE}
+    nan3 = np.full((1, 3), np.nan)
+    for f, n in enumerate(lengths):
+        chunks["t"].append(h.t[:n])
+        chunks["p"].append(h.position[:n, f])
+        chunks["v"].append(h.velocity[:n, f])
+        chunks["q"].append(h.quaternion[:n, f])
+        chunks["w"].append(h.body_rates[:n, f])
+        for key in ("sp", "sp_v", "ref_p", "ref_v", "ref_a"):
+            chunks[key].append(np.vstack([sp[key][: n - 1, f], nan3]))
+    arrays = {k: np.concatenate(v) for k, v in chunks.items()}
+    arrays["flight_offsets"] = np.concatenate([[0], np.cumsum(lengths)]).astype(np.int64)
+    arrays["flight_task"] = np.array(owner, dtype=np.int64)
+    meta = {
+        "format": FORMAT, "version": VERSION, "name": spec.name, "dt": period,
+        "setpoint_rate_hz": spec.setpoint_rate_hz, "vehicle": vehicle or spec.vehicle,
+        "fc": fc or spec.fc, "seed": seed, "code_revision": code_revision(),
+        "created": dt_.datetime.now(dt_.UTC).isoformat(timespec="seconds"),
+        "spec": str(spec.source), "trajectories": spec.trajectories.name,
+        "physics_rate_hz": engine.physics_rate_hz, "flights": len(plans),
+        "simulated_s": float(sum(p.duration for p in plans)),
+        "tasks": [{"name": t.name, "faults": t.describe()} for t in spec.tasks],
+    }
+    return Dataset(arrays, meta)
