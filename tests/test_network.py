@@ -85,3 +85,12 @@ def test_round_trip_between_torch_and_numpy() -> None:
     back = to_network(from_network(net, ["core.body.0", "core.body.2", "core.head"]), SIZES, "relu")
     for a, b in zip(net.weights, back.weights, strict=True):
         assert np.abs(a - b).max() < 1e-6  # float32 on the way
+
+
+def test_a_diverging_step_size_keeps_the_last_finite_weights() -> None:
+    net, _, _ = _torch_pair("relu", seed=7)
+    rng = np.random.default_rng(8)
+    x, y = 50 * rng.normal(size=(20, SIZES[0])), rng.normal(size=(20, SIZES[-1]))
+    adapted = net.sgd(x, y, alpha=1e6, steps=10)
+    assert adapted.is_finite()
+    assert np.isfinite(adapted.forward(x)).all()

@@ -76,12 +76,19 @@ class Network:
         return loss, tuple(reversed(gw)), tuple(reversed(gb))
 
     def sgd(self, x: Array, y: Array, alpha: float, steps: int) -> Network:
-        """The paper's adaptation: `steps` plain gradient steps of size alpha from these weights."""
+        """The paper's adaptation: `steps` plain gradient steps of size alpha from these weights.
+
+        A step size too large for the data diverges; the last finite weights are kept then, so
+        an adaptation never hands NaN weights to the flight."""
         net = self
-        for _ in range(steps):
-            _, gw, gb = net.loss_and_grads(x, y)
-            net = replace(net, weights=tuple(w - alpha * g for w, g in zip(net.weights, gw, strict=True)),
-                          biases=tuple(b - alpha * g for b, g in zip(net.biases, gb, strict=True)))
+        with np.errstate(over="ignore", invalid="ignore"):
+            for _ in range(steps):
+                loss, gw, gb = net.loss_and_grads(x, y)
+                nxt = replace(net, weights=tuple(w - alpha * g for w, g in zip(net.weights, gw, strict=True)),
+                              biases=tuple(b - alpha * g for b, g in zip(net.biases, gb, strict=True)))
+                if not np.isfinite(loss) or not nxt.is_finite():
+                    break
+                net = nxt
         return net
 
     def ridge_last_layer(self, x: Array, y: Array, lam: float) -> Network:

@@ -153,7 +153,8 @@ def tune_adaptation(model: Model, val: TaskData, k: int, mode: str, *, seed: int
     for value in grid:
         changes: dict[str, Any] = {"mode": mode, key: value}
         cand = replace(model, adaptation=replace(model.adaptation, **changes))
-        loss = adaptation_loss(cand, val, k, episodes, seed, span)
+        with np.errstate(over="ignore", invalid="ignore"):  # a too-large step diverges: inf loss
+            loss = adaptation_loss(cand, val, k, episodes, seed, span)
         if loss < best_loss:
             best, best_loss = cand, loss
     return best
