@@ -55,17 +55,6 @@ class Trajectory:
     def position(self, t: npt.ArrayLike) -> Array:
         return self.sample(t)[0]
 
-    def dense(self, step_s: float = 0.01) -> tuple[Array, Array]:
-        """Times and positions every step_s seconds (for closest-point queries and plots)."""
-        t = np.arange(0.0, self.duration + step_s / 2, step_s)
-        return t, self.position(t)
-
-    def shifted(self, offset: npt.ArrayLike) -> Trajectory:
-        """The same trajectory translated by offset (m)."""
-        c = self.coeffs.copy()
-        c[:, 0, :] += np.asarray(offset, dtype=float)
-        return Trajectory(self.knots, c)
-
 
 def through(waypoints: npt.ArrayLike, *, speeds: Sequence[float] | float | None = None,
             durations: Sequence[float] | None = None, start_velocity: npt.ArrayLike | None = None,

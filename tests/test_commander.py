@@ -12,6 +12,7 @@ from sitl.mavlink.commander import ACCEPTED, DENIED, REJECTED
 from sitl.mavlink.modes import FlightMode
 from sitl.mavlink.navigator import Setpoint
 from sitl.mavlink.server import ServerOptions, SitlServer
+from sitl.mavlink.telemetry import STREAMABLE
 
 
 class Sim:
@@ -126,6 +127,13 @@ def test_geofence_refuses_far_setpoints_and_holds_on_a_breach() -> None:
     assert sim.c.mode == FlightMode.AUTO_LOITER
     assert "Geofence violated" in sim.texts
     assert np.hypot(*sim.e.position[0, :2]) < 13.0
+
+
+def test_every_streamable_message_has_a_builder() -> None:
+    sim = Sim()
+    assert set(sim.server.telemetry.builders) == STREAMABLE
+    for build in sim.server.telemetry.builders.values():
+        assert build().get_type() in STREAMABLE
 
 
 def test_sim_parameters_show_the_configured_faults_and_drive_them() -> None:

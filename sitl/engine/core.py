@@ -54,10 +54,6 @@ class SimState:
         return SimState(self.t, self.x[idx].copy(), self.mem[idx].copy(), self.sp[idx].copy(),
                         self.faults[idx].copy(), self.gusts[idx].copy())
 
-    @property
-    def n(self) -> int:
-        return int(self.x.shape[0])
-
 
 @dataclass
 class Engine:

@@ -260,8 +260,11 @@ class Commander:
         p = self._position()
         home = (float(self.home[0]), float(self.home[1]), float(self.home[2]))
         yaw = self.yaw
-        land = Land((p[0], p[1]), home[2], self.params["MPC_LAND_ALT1"],
-                    self.params["MPC_LAND_SPEED"], self.params["MPC_Z_VEL_MAX_DN"], yaw)
+
+        def land() -> Land:  # Land alone, or the last phase of Return
+            return Land((p[0], p[1]), home[2], self.params["MPC_LAND_ALT1"],
+                        self.params["MPC_LAND_SPEED"], self.params["MPC_Z_VEL_MAX_DN"], yaw)
+
         self._task = None
         if mode == FlightMode.AUTO_LOITER:
             self._task = Hold(target or p, yaw)
@@ -269,11 +272,11 @@ class Commander:
             self._task = Takeoff(p, home[2], self._takeoff_alt,
                                  self.params["MPC_TKO_SPEED"], yaw)
         elif mode == FlightMode.AUTO_LAND:
-            self._task = land
+            self._task = land()
         elif mode == FlightMode.AUTO_RTL:
             self._task = Return(p, home, self.params["RTL_RETURN_ALT"],
                                 self.params["MPC_Z_VEL_MAX_UP"], self.params["MPC_XY_CRUISE"],
-                                self.params["NAV_ACC_RAD"], land, yaw)
+                                self.params["NAV_ACC_RAD"], land(), yaw)
         self.mode = mode
         log.info("mode %s", mode.name)
 
