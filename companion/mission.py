@@ -11,10 +11,10 @@ from pathlib import Path
 from typing import Annotated, Any, Literal
 
 import numpy as np
-from pydantic import BaseModel, ConfigDict, Discriminator, Field, Tag, ValidationError, model_validator
+from pydantic import BaseModel, ConfigDict, Discriminator, Field, Tag, model_validator
 
 from companion.trajectory import Trajectory, concatenate, hold, through
-from companion.yamlfile import FileError, locate, read_yaml
+from companion.yamlfile import FileError, locate, read_yaml, validated
 
 Vec3 = tuple[float, float, float]
 
@@ -115,17 +115,10 @@ class Mission(_Strict):
 def load_mission(path: str | Path) -> Mission:
     """Parse and validate a mission file; raise FileError naming file, line and key."""
     data, root = read_yaml(path)
-    if not isinstance(data, dict):
-        raise FileError(f"{path}:1: a mission is a mapping with name, start and segments")
+    mission = validated(Mission, data, path, root,
+                        "a mission is a mapping with name, start and segments")
     try:
-        mission = Mission.model_validate(data)
         mission.trajectory()  # geometry errors (repeated waypoints) are errors of the file too
-    except ValidationError as exc:
-        err = exc.errors()[0]
-        loc = [k for k in err["loc"] if k not in ("waypoint", "hold")]
-        more = f" (and {len(exc.errors()) - 1} more)" if len(exc.errors()) > 1 else ""
-        msg = str(err["msg"]).removeprefix("Value error, ")
-        raise FileError(f"{locate(path, root, loc)}: {msg}{more}") from None
     except ValueError as exc:
         raise FileError(f"{locate(path, root, ['segments'])}: {exc}") from None
     return mission

@@ -5,13 +5,18 @@ p_d(t), v_d(t), a_d(t) in local NED, metres and seconds, vectorized over times.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
 import numpy.typing as npt
 
 Array = npt.NDArray[np.float64]
+# Spacing of the table the closest-point search scans before refining on the polynomial (s):
+# 10 ms at 2 m/s is 2 cm, well inside the basin of the Newton refinement.
+CLOSEST_TABLE_STEP_S = 0.01
 
 
 def quintic(p0: Array, v0: Array, a0: Array, p1: Array, v1: Array, a1: Array,
@@ -36,24 +41,79 @@ class Trajectory:
     def duration(self) -> float:
         return float(self.knots[-1])
 
+    @cached_property
+    def _pva_coeffs(self) -> Array:
+        """(S, 6, 9): coefficients of p, v and a side by side in the power basis of p, so that
+        one product evaluates all three."""
+        i = np.arange(6, dtype=float)[None, :, None]
+        dc = np.zeros_like(self.coeffs)
+        dc[:, :5] = i[:, 1:] * self.coeffs[:, 1:]
+        ddc = np.zeros_like(self.coeffs)
+        ddc[:, :4] = i[:, 1:5] * dc[:, 1:5]
+        return np.concatenate([self.coeffs, dc, ddc], axis=2)
+
     def sample(self, t: npt.ArrayLike) -> tuple[Array, Array, Array]:
         """Position (m), velocity (m/s), acceleration (m/s^2) at times t: each (..., 3)."""
         t = np.asarray(t, dtype=float)
-        tc = np.clip(t, 0.0, self.duration)
-        seg = np.clip(np.searchsorted(self.knots, tc, side="right") - 1, 0, len(self.coeffs) - 1)
-        tau = (tc - self.knots[seg])[..., None]
-        c = self.coeffs[seg]  # (..., 6, 3)
-        p = c[..., 0, :] + tau * (c[..., 1, :] + tau * (c[..., 2, :] + tau * (
-            c[..., 3, :] + tau * (c[..., 4, :] + tau * c[..., 5, :]))))
-        v = c[..., 1, :] + tau * (2 * c[..., 2, :] + tau * (3 * c[..., 3, :] + tau * (
-            4 * c[..., 4, :] + tau * 5 * c[..., 5, :])))
-        a = 2 * c[..., 2, :] + tau * (6 * c[..., 3, :] + tau * (12 * c[..., 4, :]
-                                                              + tau * 20 * c[..., 5, :]))
-        outside = ((t < 0.0) | (t > self.duration))[..., None]
-        return p, np.where(outside, 0.0, v), np.where(outside, 0.0, a)
+        # minimum/maximum, not np.clip: clip costs 5 us a call, and this runs in the control loop
+        tc = np.minimum(np.maximum(t, 0.0), self.duration)
+        seg = np.minimum(np.searchsorted(self.knots, tc, side="right") - 1, len(self.coeffs) - 1)
+        powers = (tc - self.knots[seg])[..., None] ** np.arange(6)  # (..., 6)
+        pva = (powers[..., None, :] @ self._pva_coeffs[seg])[..., 0, :]  # (..., 9)
+        inside = ((t >= 0.0) & (t <= self.duration))[..., None]  # at rest before and after
+        return pva[..., :3], pva[..., 3:6] * inside, pva[..., 6:] * inside
 
     def position(self, t: npt.ArrayLike) -> Array:
         return self.sample(t)[0]
+
+    @cached_property
+    def _table(self) -> tuple[Array, Array]:
+        n = max(2, math.ceil(self.duration / CLOSEST_TABLE_STEP_S) + 1)
+        ts = np.linspace(0.0, self.duration, n)
+        return ts, self.position(ts)
+
+    def closest(self, q: npt.ArrayLike, t_hint: npt.ArrayLike | None = None,
+                window_s: float | None = None) -> tuple[Array, Array]:
+        """The paper's closest point: argmin over t of |q - p_d(t)|, for points q (..., 3).
+
+        Returns the times (...) and the points (..., 3). Without a hint the search spans the
+        whole trajectory (the paper's argmin). With t_hint (s, one per point) and window_s only
+        t in [t_hint - window_s, t_hint + window_s] is searched: on a path that crosses or loops
+        back, that is the point of the current pass, not of another one that happens to lie
+        nearer. The table minimum is refined by Newton steps on (p_d(t) - q) . v_d(t) = 0,
+        kept inside the neighbouring table cells, so the result is the exact local minimum.
+        """
+        qa = np.asarray(q, dtype=float)
+        shape = qa.shape[:-1]
+        qf = qa.reshape(-1, 3)
+        ts, ps = self._table
+        n = len(ts)
+        if t_hint is None or window_s is None:
+            d2 = ((ps[None, :, :] - qf[:, None, :]) ** 2).sum(axis=-1)  # (M, n)
+            i = np.argmin(d2, axis=1)
+        else:
+            hint = np.broadcast_to(np.asarray(t_hint, dtype=float), shape).reshape(-1)
+            lo = np.searchsorted(ts, hint - window_s)
+            hi = np.searchsorted(ts, hint + window_s, side="right")
+            i = np.empty(len(qf), dtype=np.intp)
+            for m in range(len(qf)):  # a few points per control step: slices beat a gather
+                a, b = min(int(lo[m]), n - 1), max(int(hi[m]), int(lo[m]) + 1)
+                i[m] = a + int(np.argmin(((ps[a:b] - qf[m]) ** 2).sum(axis=1)))
+        t_lo, t_hi = ts[np.maximum(i - 1, 0)], ts[np.minimum(i + 1, n - 1)]
+        t = ts[i].copy()
+        for _ in range(2):  # quadratic convergence from a 10 ms table: 1e-9 m
+            p, v, a = self.sample(t)
+            e = p - qf
+            g = (e * v).sum(axis=-1)
+            h = (v * v).sum(axis=-1) + (e * a).sum(axis=-1)
+            step = np.where(h > 1e-12, g / np.where(h > 1e-12, h, 1.0), 0.0)
+            t = np.minimum(np.maximum(t - step, t_lo), t_hi)
+        p = self.position(t)
+        # Newton may stop on a worse point where the path turns sharply: keep the table's then
+        better = ((p - qf) ** 2).sum(axis=-1) <= ((ps[i] - qf) ** 2).sum(axis=-1)
+        t = np.where(better, t, ts[i])
+        p = np.where(better[:, None], p, ps[i])
+        return t.reshape(shape), p.reshape((*shape, 3))
 
 
 def through(waypoints: npt.ArrayLike, *, speeds: Sequence[float] | float | None = None,

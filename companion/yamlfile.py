@@ -4,9 +4,12 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from pathlib import Path
-from typing import Any
+from typing import Any, TypeVar
 
 import yaml
+from pydantic import BaseModel, ValidationError
+
+M = TypeVar("M", bound=BaseModel)
 
 
 class FileError(ValueError):
@@ -51,3 +54,18 @@ def locate(path: str | Path, root: yaml.Node | None, keys: Sequence[str | int]) 
     line = line_of(root, keys)
     dotted = ".".join(str(k) for k in keys) or "<document>"
     return f"{path}:{line if line is not None else '?'}: {dotted}"
+
+
+def validated(cls: type[M], data: Any, path: str | Path, root: yaml.Node | None,
+              what: str) -> M:
+    """`data` checked against the pydantic model `cls`; the first error names file, line, key."""
+    if not isinstance(data, dict):
+        raise FileError(f"{path}:1: {what}")
+    try:
+        return cls.model_validate(data)
+    except ValidationError as exc:
+        err = exc.errors()[0]
+        loc = [k for k in err["loc"] if k not in ("waypoint", "hold")]  # union tags
+        more = f" (and {len(exc.errors()) - 1} more)" if len(exc.errors()) > 1 else ""
+        msg = str(err["msg"]).removeprefix("Value error, ")
+        raise FileError(f"{locate(path, root, loc)}: {msg}{more}") from None

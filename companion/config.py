@@ -1,0 +1,148 @@
+"""params/companion.yaml: the Tracker's rates, gains and limits, checked on load.
+
+Tuned gains (params/tuned-gains.yaml, written by `companion tune`) override a method's default
+gains for the FC profile they were tuned on.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Literal
+
+from pydantic import BaseModel, ConfigDict, Field, PositiveFloat, PositiveInt, model_validator
+
+from companion.yamlfile import FileError, read_yaml, validated
+
+
+class _Strict(BaseModel):
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+
+class Gains(_Strict):
+    kp: float = Field(ge=0.0)  # proportional, on the (predicted) deviation
+    ki: float = Field(ge=0.0)  # integral, per step
+    kd: float = Field(ge=0.0)  # derivative, on the change of deviation over one step
+
+
+class Limits(_Strict):
+    correction_max_m: PositiveFloat
+    correction_speed_max_m_s: PositiveFloat
+    integral_max_m: PositiveFloat
+    speed_max_m_s: PositiveFloat
+    prediction_jump_max_m: PositiveFloat
+
+
+class Monitor(_Strict):
+    delta_m: PositiveFloat  # the paper's delta: a prediction further off invalidates the model
+    relearn: bool = True
+
+
+class Lookahead(_Strict):
+    horizon: PositiveInt  # steps the model's forecast reaches
+    step_gain: float = Field(gt=0.0, le=1.0)  # share of the predicted error corrected per step
+
+
+Law = Literal["none", "observed", "paper", "lookahead"]
+
+
+class Profile(_Strict):
+    """Per-FC-profile overrides of a method (a slower FC needs a longer look-ahead)."""
+
+    lookahead: Lookahead | None = None
+
+
+class Method(_Strict):
+    law: Law
+    gains: Gains = Gains(kp=0.0, ki=0.0, kd=0.0)
+    velocity: Literal["difference", "feedforward"] = "difference"
+    monitor: Monitor | None = None
+    lookahead: Lookahead | None = None
+    profiles: dict[str, Profile] = {}
+
+    def for_profile(self, fc: str | None) -> Method:
+        """This method with the overrides of FC profile `fc` applied."""
+        prof = self.profiles.get(fc or "")
+        if prof is None or prof.lookahead is None:
+            return self
+        return self.model_copy(update={"lookahead": prof.lookahead})
+
+    @model_validator(mode="after")
+    def _parts(self) -> Method:
+        if self.law == "lookahead" and self.lookahead is None:
+            raise ValueError("law lookahead needs a `lookahead` block")
+        if self.law in ("none", "observed") and self.monitor is not None:
+            raise ValueError(f"law {self.law} has no predictor to monitor")
+        return self
+
+    @property
+    def uses_predictor(self) -> bool:
+        return self.law in ("paper", "lookahead")
+
+
+class TrackerConfig(_Strict):
+    rate_hz: PositiveFloat
+    support_k: PositiveInt
+    history_window: PositiveInt
+    closest_window_s: PositiveFloat
+    limits: Limits
+    methods: dict[str, Method]
+
+    @property
+    def dt(self) -> float:
+        return 1.0 / self.rate_hz
+
+    @model_validator(mode="after")
+    def _window(self) -> TrackerConfig:
+        if self.history_window < self.support_k:
+            raise ValueError(f"history_window {self.history_window} is below support_k "
+                             f"{self.support_k}")
+        return self
+
+    def method(self, name: str) -> Method:
+        if name not in self.methods:
+            raise FileError(f"no method {name!r} in the companion parameters "
+                            f"(known: {', '.join(self.methods)})")
+        return self.methods[name]
+
+
+class _TunedFile(_Strict):
+    """params/tuned-gains.yaml: {fc profile: {variant: gains}} and how they were obtained."""
+
+    provenance: dict[str, str | int | float | list[str]] = {}
+    gains: dict[str, dict[str, Gains]]
+
+
+def params_dir() -> Path:
+    return Path(__file__).resolve().parents[1] / "params"
+
+
+def load_tracker_config(path: str | Path | None = None) -> TrackerConfig:
+    p = Path(path) if path is not None else params_dir() / "companion.yaml"
+    data, root = read_yaml(p)
+    return validated(TrackerConfig, data, p, root,
+                     "the companion parameters are a mapping (rate_hz, limits, methods, ...)")
+
+
+def tuned_gains_path() -> Path:
+    return params_dir() / "tuned-gains.yaml"
+
+
+def load_tuned_gains(path: str | Path | None = None) -> dict[str, dict[str, Gains]]:
+    """{fc profile: {variant: gains}}; empty when the file does not exist."""
+    p = Path(path) if path is not None else tuned_gains_path()
+    if not p.exists():
+        return {}
+    data, root = read_yaml(p)
+    return validated(_TunedFile, data, p, root, "expected `gains:` by FC profile").gains
+
+
+def method_for(cfg: TrackerConfig, name: str, fc: str | None = None,
+               gains_key: str | None = None,
+               tuned: dict[str, dict[str, Gains]] | None = None) -> Method:
+    """Method `name` with the gains tuned for FC profile `fc` (under `gains_key`, default the
+    method's name), or its defaults where none were tuned."""
+    m = cfg.method(name).for_profile(fc)
+    table = load_tuned_gains() if tuned is None else tuned
+    g = table.get(fc or "", {}).get(gains_key or name)
+    return m if g is None else m.model_copy(update={"gains": g})
+

@@ -1,0 +1,127 @@
+"""Closed-loop runs in the SITL batch mode: every variant's Tracker steering its own vehicle.
+
+All variants and all perturbed runs of one flight share one engine (one row each), so that the
+physics of the comparison is one batched computation; the Trackers step one by one, as in flight.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+import numpy.typing as npt
+
+from companion.config import Method, TrackerConfig
+from companion.evaluation.variants import Models, Variant, build_tracker
+from companion.scenarios import Scenario
+from companion.tracker import Command, Tracker
+from companion.trajectory import Trajectory
+from sitl.batch import Setpoints, fly, make_engine, substeps
+from sitl.engine import Engine
+from sitl.faults import Fault
+
+Array = npt.NDArray[np.float64]
+
+
+@dataclass(frozen=True)
+class Flight:
+    """A trajectory flown under faults: a test scenario or a tuning flight."""
+
+    name: str
+    trajectory: Trajectory
+    faults: tuple[Fault, ...]
+    family: str  # thrust, bias or wind: picks the paper's model
+    correct_z: bool = True
+    obstacles: tuple[tuple[Array, float], ...] = ()
+
+
+def scenario_flight(s: Scenario) -> Flight:
+    return Flight(s.name, s.mission.trajectory(), s.faults, s.family, s.correct_z,
+                  tuple(s.mission.obstacles_ned()))
+
+
+@dataclass
+class Run:
+    """One vehicle's flight under one variant."""
+
+    variant: str
+    index: int  # which perturbed start
+    t: Array  # (K+1,) s
+    p: Array  # (K+1, 3) m
+    v: Array  # (K+1, 3) m/s
+    r: Array  # (K, 3) the position setpoints sent
+    r_v: Array  # (K, 3) the velocity setpoints sent
+    c: Array  # (K, 3) corrections
+    prediction: Array  # (K, 3) p~(k+1), NaN where none
+    validation: Array  # (K, 3) p~_r(k+1)
+    relearn_at: list[int]  # steps at which a relearn was installed
+    step_s: Array  # (K,) Tracker compute per step, s (relearning excluded)
+    relearn_s: list[float] = field(default_factory=list)
+    fallbacks: int = 0
+    training_p: Array | None = None  # positions of the samples of the last (re)adaptation
+
+
+@dataclass
+class _Driver:
+    variant: Variant
+    tracker: Tracker
+    commands: list[Command] = field(default_factory=list)
+    step_s: list[float] = field(default_factory=list)
+    relearn_at: list[int] = field(default_factory=list)
+
+
+def fly_variants(flight: Flight, fc: str, variants: list[tuple[Variant, Method]], *,
+                 cfg: TrackerConfig, models: Models, runs: int = 8, perturb_m: float = 0.001,
+                 seed: int = 0, hold_s: float = 1.0, vehicle: str = "hummingbird") -> list[Run]:
+    """Fly `runs` perturbed starts of `flight` under every variant; deterministic for a seed.
+
+    The perturbation (about perturb_m per axis, normal) is the same for every variant, so that
+    the variants are compared on the same eight starts.
+    """
+    traj = flight.trajectory
+    rng = np.random.default_rng(seed)
+    offsets = rng.normal(0.0, perturb_m, (runs, 3))
+    n_rows = len(variants) * runs
+    starts = traj.position(0.0)[None] + np.tile(offsets, (len(variants), 1))
+    engine: Engine = make_engine([flight.faults] * n_rows, vehicle=vehicle, fc=fc, start=starts)
+    n_sub = substeps(engine, cfg.rate_hz)
+    drivers = []
+    for j, (v, method) in enumerate(variants):
+        for i in range(runs):
+            row = j * runs + i
+            tr = build_tracker(v, method, cfg, traj, family=flight.family, fc=fc,
+                               correct_z=flight.correct_z, models=models, engine=engine,
+                               row=row, substeps=n_sub, seed=seed + i)
+            drivers.append(_Driver(v, tr))
+
+    def steer(k: int, e: Engine) -> Setpoints:
+        pos, vel = e.position, e.velocity
+        r = np.empty((n_rows, 3))
+        rv = np.empty((n_rows, 3))
+        for row, drv in enumerate(drivers):
+            before = len(drv.tracker.relearn_seconds)
+            start = time.perf_counter()
+            cmd = drv.tracker.step(e.t, pos[row], vel[row])
+            spent = time.perf_counter() - start
+            if len(drv.tracker.relearn_seconds) > before:
+                spent -= drv.tracker.relearn_seconds[-1]
+                drv.relearn_at.append(k)
+            drv.step_s.append(spent)
+            drv.commands.append(cmd)
+            r[row], rv[row] = cmd.r, cmd.r_v
+        return Setpoints(position=r, velocity=rv)
+
+    h = fly(engine, steer, duration_s=traj.duration + hold_s, setpoint_rate_hz=cfg.rate_hz)
+    out = []
+    for row, drv in enumerate(drivers):
+        cmds = drv.commands
+        tr = drv.tracker
+        x_train = h.position[tr.training_steps, row] if len(tr.training_steps) else None
+        out.append(Run(drv.variant.name, row % runs, h.t, h.position[:, row], h.velocity[:, row],
+                       np.array([c.r for c in cmds]), np.array([c.r_v for c in cmds]),
+                       np.array([c.c for c in cmds]),
+                       np.array([c.prediction for c in cmds]),
+                       np.array([c.validation for c in cmds]), drv.relearn_at,
+                       np.array(drv.step_s), list(tr.relearn_seconds), tr.fallbacks, x_train))
+    return out

@@ -1,0 +1,45 @@
+"""The correction laws: the paper's PID rule and the look-ahead integrator of `best`.
+
+Deviations point from the vehicle to the path (closest point minus position), so a positive
+gain moves the reference to the side opposite the drift (paper eqs. deviation, reference).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import numpy.typing as npt
+
+from companion.config import Gains
+
+Array = npt.NDArray[np.float64]
+
+
+def pid(e: Array, e_prev: Array, integral: Array, g: Gains) -> Array:
+    """c = kp e + kd (e - e_prev) + ki integral.
+
+    The paper's rule is pid(d~(k+1), d(k), sum_{t<=k} d(t) + d~(k+1)); the non-learned rule is
+    the same on the observed deviation: pid(d(k), d(k-1), sum_{t<=k} d(t)).
+    """
+    return g.kp * e + g.kd * (e - e_prev) + g.ki * integral
+
+
+def clamp_norm(v: Array, limit: float) -> Array:
+    """v scaled down to norm `limit` if longer (direction kept)."""
+    n = float(np.linalg.norm(v))
+    return v * (limit / n) if n > limit else v
+
+
+def lookahead_step(c_prev: Array, p_d: Array, expected: Array, d: Array, mask: Array,
+                   step_gain: float, ki: float) -> Array:
+    """c(k+1) = c(k) + gain e~ + ki d(k): an integrator on the predicted future error.
+
+    e~ is the time-indexed error p_d - p~ predicted through the adapted model with the
+    correction held at c(k), averaged over the second half of the horizon (p_d, expected:
+    (H, 3) at k+1..k+H), where the vehicle has answered the setpoint; the observed deviation
+    d(k) integrates what the model does not see. It needs the model's forecast, not its
+    inverse: inverting a short-horizon rollout (a Gauss-Newton look-ahead) amplified the
+    model's errors into oscillation here (docs/tracker.md).
+    """
+    half = len(p_d) // 2
+    e = (p_d[half:] - expected[half:]).mean(axis=0)
+    return np.asarray(c_prev + (step_gain * e + ki * d) * mask)

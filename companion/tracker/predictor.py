@@ -1,0 +1,54 @@
+"""What the Tracker asks of a predictor: where the vehicle goes under candidate setpoints.
+
+A predictor rolls the vehicle forward from the present along M candidate setpoint sequences of
+H steps at once. The learned predictor is an adapted model fed its own predictions back; the
+evaluator's oracle (companion.evaluation.oracle) is the simulator itself, cloned.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Protocol
+
+import numpy as np
+import numpy.typing as npt
+
+from companion.learning.model import Model
+from companion.learning.rollout import rollout
+
+Array = npt.NDArray[np.float64]
+
+
+@dataclass(frozen=True)
+class Now:
+    """The present as the Tracker sees it at step k (each (3,), SI, NED)."""
+
+    p: Array  # p(k), m
+    v: Array  # v(k), m/s
+    a: Array  # a(k) = (v(k) - v(k-1)) / dt, m/s^2, from telemetry alone
+    prev_sp: Array  # r(k): the position setpoint sent at step k-1
+    prev_sp_v: Array  # r_v(k)
+
+
+class Predictor(Protocol):
+    def rollout(self, now: Now, sp: Array, sp_v: Array, ref_a: Array) -> Array:
+        """Positions p~(k+1..k+H), (M, H, 3), under setpoints sp, sp_v (M, H, 3) sent at
+        k..k+H-1 (ref_a: the desired accelerations a_d(k+1..k+H), for models that use them)."""
+        ...
+
+
+@dataclass(frozen=True)
+class ModelPredictor:
+    """An adapted model, rolled out along the candidate setpoints."""
+
+    model: Model
+
+    def rollout(self, now: Now, sp: Array, sp_v: Array, ref_a: Array) -> Array:
+        m = sp.shape[0]
+
+        def rows(x: Array) -> Array:
+            return np.broadcast_to(x, (m, 3))
+
+        p, _ = rollout(self.model, rows(now.p), rows(now.v), rows(now.a), rows(now.prev_sp),
+                       rows(now.prev_sp_v), sp, sp_v, ref_a)
+        return p

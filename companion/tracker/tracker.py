@@ -1,0 +1,273 @@
+"""The Tracker: one step of reference correction, monitoring and relearning per setpoint period.
+
+Pure: no asyncio, no I/O, no clock. The flight process and the evaluator drive the same object:
+  observe(t, p, v)   the state at step k arrives: record the sample of step k-1, the observed
+                     deviation d(k), the validity s(k) of the last prediction; True = relearn due
+  command()          the setpoint r(k+1), r_v(k+1) to send now, with everything the log needs
+  relearn_job() / install(model)   relearning, synchronous (evaluator) or in a worker (flight)
+  step(t, p, v)      observe, relearn in line when due, command: the evaluator's loop
+
+Phases: collecting (a model is waiting for its first K samples; the paper flies uncorrected,
+`best` flies the non-learned rule meanwhile), correcting. Time t is in seconds from the start
+of the trajectory.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+
+import numpy as np
+import numpy.typing as npt
+
+from companion.config import Method, TrackerConfig
+from companion.learning.features import StepInputs
+from companion.learning.model import Model
+from companion.tracker.history import History
+from companion.tracker.laws import clamp_norm, lookahead_step, pid
+from companion.tracker.predictor import ModelPredictor, Now, Predictor
+from companion.tracker.relearn import Relearned, RelearnJob, relearn
+from companion.trajectory import Trajectory
+
+Array = npt.NDArray[np.float64]
+NAN3 = np.full(3, np.nan)
+
+
+@dataclass(frozen=True)
+class Command:
+    """One step's output: the setpoint for the FC and what the flight log records (SI, NED)."""
+
+    t: float  # s, time of step k (the setpoint targets t + dt)
+    r: Array  # r(k+1), m: the position setpoint to send
+    r_v: Array  # r_v(k+1), m/s
+    p_d: Array  # p_d(k+1), the desired position
+    v_d: Array  # v_d(k+1)
+    c: Array  # c(k+1) = r - p_d, m
+    d: Array  # d(k): closest point minus p(k), m
+    prediction: Array  # p~(k+1) (paper: under the uncorrected reference); NaN without predictor
+    validation: Array  # p~_r(k+1) under r, checked against p(k+1) next step; NaN if none
+    valid: bool | None  # s(k): was the last validation prediction within delta (None: unchecked)
+    relearn_due: bool  # the monitor asked for a relearn at this step
+    fallback: bool  # the guard dropped the predicted correction (NaN or absurd prediction)
+    phase: str  # "collecting", "correcting" or "uncorrected" (method none)
+
+
+@dataclass
+class _Sent:
+    """What step k used and sent, to build its training sample when p(k+1) arrives."""
+
+    p: Array
+    v: Array
+    a: Array
+    sp: Array
+    sp_v: Array
+    prev_sp: Array
+    prev_sp_v: Array
+    ref_a: Array
+    has_accel: bool  # a(k) was measured (not the first step)
+
+
+class Tracker:
+    def __init__(self, trajectory: Trajectory, method: Method, cfg: TrackerConfig, *,
+                 model: Model | None = None, predictor: Predictor | None = None,
+                 correct_z: bool = True) -> None:
+        if method.uses_predictor and (model is None) == (predictor is None):
+            raise ValueError(f"law {method.law} needs exactly one of a model (adapted in flight) "
+                             "or a ready predictor")
+        if model is not None and abs(model.dt - cfg.dt) > 1e-9:
+            raise ValueError(f"the model was trained at a {model.dt} s step, the Tracker runs at "
+                             f"{cfg.dt} s ({cfg.rate_hz} Hz)")
+        self.trajectory = trajectory
+        self.method = method
+        self.cfg = cfg
+        self.dt = cfg.dt
+        self.meta_model = model if method.uses_predictor else None
+        self.predictor: Predictor | None = predictor if method.uses_predictor else None
+        self.axes = np.array([0, 1, 2] if correct_z else [0, 1])
+        self._mask = np.zeros(3)
+        self._mask[self.axes] = 1.0
+        fs = model.features if model is not None else None
+        self.history = (History(cfg.history_window, fs.n_in, fs.n_out) if fs is not None else None)
+        self.relearns = 0  # models installed by relearning (not counting the first adaptation)
+        self.fallbacks = 0
+        self.relearn_seconds: list[float] = []
+        self.training_steps = np.empty(0, dtype=np.intp)  # samples of the last (re)adaptation
+        self._k = 0
+        self._t = 0.0
+        self._p = self._v = self._a = NAN3
+        self._v_prev: Array | None = None
+        self._d = np.zeros(3)
+        self._d_prev = np.zeros(3)
+        self._integral = np.zeros(3)  # sum of d(t) since correcting started (clamped)
+        self._c = np.zeros(3)
+        self._sent: _Sent | None = None
+        self._validation = NAN3
+        self._valid: bool | None = None
+        self._due = False
+        self._state_ok = False
+        self._a_ok = False
+
+    # ------------------------------------------------------------------ state
+    @property
+    def ready(self) -> bool:
+        """A predictor is available (adapted, or given ready-made)."""
+        return self.predictor is not None
+
+    @property
+    def correcting(self) -> bool:
+        if self.method.law == "none":
+            return False
+        return self.method.law in ("observed", "lookahead") or self.ready
+
+    def observe(self, t: float, p: npt.ArrayLike, v: npt.ArrayLike) -> bool:
+        """The state at step k (position m, velocity m/s, NED). True when a relearn is due."""
+        p, v = np.asarray(p, dtype=float).copy(), np.asarray(v, dtype=float).copy()
+        self._t = float(t)
+        self._state_ok = bool(np.isfinite(p).all() and np.isfinite(v).all())
+        self._due = False
+        self._valid = None
+        if not self._state_ok:  # a telemetry glitch: this step flies uncorrected, learns nothing
+            self._sent, self._v_prev = None, None
+            return False
+        self._a_ok = self._v_prev is not None  # a(k) needs v(k-1)
+        a = (v - self._v_prev) / self.dt if self._v_prev is not None else np.zeros(3)
+        if self._sent is not None:
+            self._record(p, v)
+            if not np.isnan(self._validation).any() and self.method.monitor is not None:
+                self._valid = bool(np.linalg.norm(self._validation - p) <= self.method.monitor.delta_m)
+        self._p, self._v, self._a, self._v_prev = p, v, a, v
+        _, nearest = self.trajectory.closest(p, t_hint=self._t, window_s=self.cfg.closest_window_s)
+        self._d_prev, self._d = self._d, nearest - p
+        if self.correcting:
+            self._integrate(self._d)
+        if self.meta_model is not None and self.predictor is None and self.history is not None \
+                and len(self.history) >= self.cfg.support_k:
+            x, y, steps = self.history.first(self.cfg.support_k)
+            self.predictor = ModelPredictor(self.meta_model.adapt(x, y))
+            self.training_steps = steps
+        elif (self._valid is False and self.method.monitor is not None
+              and self.method.monitor.relearn and self.meta_model is not None):
+            self._due = True
+        return self._due
+
+    def _record(self, p: Array, v: Array) -> None:
+        s = self._sent
+        if s is None or self.history is None or self.meta_model is None or not s.has_accel:
+            return
+        fs = self.meta_model.features
+        one = StepInputs(s.p[None], s.v[None], s.a[None], s.sp[None], s.sp_v[None],
+                         s.prev_sp[None], s.prev_sp_v[None], s.ref_a[None])
+        self.history.append(fs.x(one)[0], fs.y(s.p[None], s.v[None], p[None], v[None], self.dt)[0],
+                            self._k - 1)
+
+    def _integrate(self, d: Array) -> None:
+        ki = self.method.gains.ki
+        self._integral = self._integral + d * self._mask
+        if ki > 0:  # clamp the integral's share of c, not the sum itself
+            self._integral = clamp_norm(self._integral, self.cfg.limits.integral_max_m / ki)
+
+    # ------------------------------------------------------------------ relearning
+    def relearn_job(self) -> RelearnJob:
+        if self.history is None:
+            raise RuntimeError("this Tracker has no model to relearn")
+        x, y, steps = self.history.arrays()
+        return RelearnJob(x, y, steps, self.cfg.support_k, seed=self.relearns)
+
+    def install(self, result: Relearned) -> None:
+        """Swap in a relearned model (atomic: the next command uses it)."""
+        self.predictor = ModelPredictor(result.model)
+        self.training_steps = result.steps
+        self.relearns += 1
+
+    # ------------------------------------------------------------------ command
+    def command(self) -> Command:
+        lim = self.cfg.limits
+        t_next = self._t + self.dt
+        pd_, vd_, ad_ = self.trajectory.sample(t_next)
+        law = self.method.law
+        prediction, fallback = NAN3, False
+        prev_sp = self._sent.sp if self._sent is not None else pd_
+        prev_sp_v = self._sent.sp_v if self._sent is not None else vd_
+        now = Now(self._p, self._v, self._a, prev_sp, prev_sp_v)
+        c = np.zeros(3)
+        if not self._state_ok or law == "none":
+            pass
+        elif law == "observed":
+            c = pid(self._d, self._d_prev, self._integral, self.method.gains)
+        elif law == "paper" and self.predictor is not None:
+            prediction = self._predict(now, pd_, vd_, ad_)
+            if self._absurd(prediction):
+                fallback = True
+            else:
+                _, nearest = self.trajectory.closest(prediction, t_hint=t_next,
+                                                     window_s=self.cfg.closest_window_s)
+                d_pred = (nearest - prediction) * self._mask
+                c = pid(d_pred, self._d, self._integral + d_pred, self.method.gains)
+        elif law == "lookahead":
+            c = pid(self._d, self._d_prev, self._integral, self.method.gains)
+            if self.predictor is not None:  # from K samples on, the look-ahead takes over from c(k)
+                c, prediction, fallback = self._lookahead(now, t_next, c)
+        c = self._limit(c * self._mask)
+        r = pd_ + c
+        if self.method.velocity == "desired":  # the correction moves the position only
+            r_v = vd_.copy()
+        elif self.method.velocity == "feedforward" or self._sent is None or not self.correcting:
+            r_v = vd_ + (c - self._c) / self.dt
+        else:  # the paper: r_v(k+1) = (r(k+1) - r(k)) / dt
+            r_v = (r - self._sent.sp) / self.dt
+        r_v = clamp_norm(r_v, lim.speed_max_m_s)
+        validation = NAN3
+        if self.predictor is not None and self._state_ok and law != "none":
+            validation = self._predict(now, r, r_v, ad_)
+            if not np.isfinite(validation).all():
+                validation = NAN3
+        self.fallbacks += fallback
+        self._validation = validation
+        self._c = c
+        if self._state_ok:
+            self._sent = _Sent(self._p, self._v, self._a, r, r_v, prev_sp, prev_sp_v, ad_,
+                               has_accel=self._a_ok)
+        self._k += 1
+        phase = ("uncorrected" if law == "none" else
+                 "correcting" if self.ready or law == "observed" else "collecting")
+        return Command(self._t, r, r_v, pd_, vd_, c, self._d, prediction, validation,
+                       self._valid, self._due, fallback, phase)
+
+    def _predict(self, now: Now, sp: Array, sp_v: Array, ref_a: Array) -> Array:
+        assert self.predictor is not None
+        return self.predictor.rollout(now, sp[None, None], sp_v[None, None], ref_a[None, None])[0, 0]
+
+    def _absurd(self, prediction: Array) -> bool:
+        if not np.isfinite(prediction).all():
+            return True
+        drift = np.linalg.norm(prediction - self._p - self._v * self.dt)
+        return bool(drift > self.cfg.limits.prediction_jump_max_m)
+
+    def _lookahead(self, now: Now, t_next: float, rule: Array) -> tuple[Array, Array, bool]:
+        """The next correction from the model's forecast over the horizon, the correction held."""
+        la = self.method.lookahead
+        assert la is not None and self.predictor is not None
+        p_d, v_d, a_d = self.trajectory.sample(t_next + self.dt * np.arange(la.horizon))
+        with np.errstate(all="ignore"):
+            expected = self.predictor.rollout(now, (p_d + self._c)[None], v_d[None], a_d[None])[0]
+        if not np.isfinite(expected).all() or self._absurd(expected[0]):
+            return rule, expected[0], True  # the guard: the non-learned rule flies this step
+        c = lookahead_step(self._c, p_d, expected, self._d, self._mask, la.step_gain,
+                           self.method.gains.ki)
+        return c, expected[0], False
+
+    def _limit(self, c: Array) -> Array:
+        """|c| <= correction_max and |c(k+1) - c(k)| <= correction_speed_max * dt."""
+        lim = self.cfg.limits
+        c = clamp_norm(c, lim.correction_max_m)
+        return self._c + clamp_norm(c - self._c, lim.correction_speed_max_m_s * self.dt)
+
+    # ------------------------------------------------------------------ the evaluator's loop
+    def step(self, t: float, p: npt.ArrayLike, v: npt.ArrayLike) -> Command:
+        """observe, relearn synchronously when due, command."""
+        if self.observe(t, p, v) and self.meta_model is not None:
+            start = time.perf_counter()
+            self.install(relearn(self.meta_model, self.relearn_job()))
+            self.relearn_seconds.append(time.perf_counter() - start)
+        return self.command()
+

@@ -1,0 +1,36 @@
+# The companion's Tracker: rates, the method's gains and limits (SI units: m, s, m/s).
+# Gains tuned by `companion tune` (on training missions and faults only) live in
+# params/tuned-gains.yaml and take precedence over the `gains` below for the FC profile they
+# were tuned for; these defaults fly where no tuned gains exist.
+rate_hz: 20                  # setpoint rate; the method's step k is one period (the paper's 20 Hz)
+support_k: 20                # K: samples collected before the first adaptation (the paper's K = 20)
+history_window: 2000         # samples kept for relearning (k-means prunes them to K)
+closest_window_s: 2.0        # the closest point is searched within +-this of the time index, so
+                             # that a path crossing itself is not matched to its other pass
+limits:
+  correction_max_m: 1.0            # |c|: the reference never moves further from the path
+  correction_speed_max_m_s: 1.0    # |c(k+1) - c(k)| / dt: no step in the reference
+  integral_max_m: 0.3              # |ki * sum d|: the integral's share of c
+  speed_max_m_s: 5.0               # |r_v|: the velocity setpoint sent to the FC
+  prediction_jump_max_m: 0.5       # |p~(k+1) - p(k) - v(k) dt| above this is absurd: fall back
+methods:
+  none:                        # the FC follows the desired trajectory, nothing corrected
+    law: none
+  no_predictor:                # the paper's PID rule on the observed deviation d(k), no network
+    law: observed
+    gains: {kp: 1.0, ki: 0.1, kd: 0.5}
+  paper:                       # the method as published (section IV-C)
+    law: paper
+    gains: {kp: 1.0, ki: 0.1, kd: 0.5}
+    velocity: difference       # r_v(k+1) = (r(k+1) - r(k)) / dt
+    monitor: {delta_m: 0.02, relearn: true}   # the paper's delta = 0.02 m
+  best:                        # an integrator on the error the adapted model forecasts over a
+    law: lookahead             # horizon, with the correction held; before K samples exist the
+    gains: {kp: 1.0, ki: 0.1, kd: 0.5}   # non-learned rule flies (kp, kd used only then; ki always)
+    velocity: feedforward      # r_v(k+1) = v_d(k+1) + (c(k+1) - c(k)) / dt
+    monitor: {delta_m: 0.02, relearn: true}
+    lookahead:
+      horizon: 8               # steps (0.4 s at 20 Hz): the PD profile has answered a change by then
+      step_gain: 0.4           # share of the forecast error corrected per step
+    profiles:
+      px4: {lookahead: {horizon: 16, step_gain: 0.4}}   # the cascade answers slower: 0.8 s
