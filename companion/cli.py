@@ -46,6 +46,27 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--out", type=Path, default=Path("out/prediction"))
     r.add_argument("--scenarios", help="comma-separated scenario names (default F1*, F2*, bias-0.14)")
 
+    e = sub.add_parser("eval", help="the paper's table and the ablations: closed-loop runs of "
+                       "every variant on the test scenarios (SITL batch mode, deterministic)")
+    e.add_argument("--scenarios", help="a scenarios file (default params/eval/scenarios.yaml)")
+    e.add_argument("--only", help="comma-separated scenario names")
+    e.add_argument("--fc", default="pd,px4", help="comma-separated FC profiles (pd, px4)")
+    e.add_argument("--variants", help="comma-separated variants (default: all of "
+                   "params/eval/variants.yaml)")
+    e.add_argument("--runs", type=int, default=8, help="perturbed starts per row (median, worst)")
+    e.add_argument("--seed", type=int, default=0)
+    e.add_argument("--workers", type=int, help="processes (default: one per CPU)")
+    e.add_argument("--json", type=Path, help="write the rows as JSON here")
+    e.add_argument("--plots", type=Path, help="write the figures into this directory")
+
+    u = sub.add_parser("tune", help="choose every variant's gains on the tuning set "
+                       "(params/eval/tuning.yaml; training missions and faults only)")
+    u.add_argument("--fc", default="pd,px4", help="comma-separated FC profiles")
+    u.add_argument("--variants", help="comma-separated variants (default: all that have gains)")
+    u.add_argument("--tuning", help="another tuning set file")
+    u.add_argument("--workers", type=int, default=2)
+    u.add_argument("--out", type=Path, help="default params/tuned-gains.yaml")
+
     m = sub.add_parser("models", help="rebuild the shipped models (params/models.yaml)")
     m.add_argument("action", choices=["rebuild", "list"])
     m.add_argument("--only", help="comma-separated model names")
@@ -116,11 +137,56 @@ def _models(args: argparse.Namespace) -> int:
     return 0
 
 
+def _eval(args: argparse.Namespace) -> int:
+    import time
+
+    from companion.evaluation.evaluate import evaluate, format_table, write_json
+    from companion.evaluation.targets import checks, format_checks
+
+    start = time.perf_counter()
+    rows, traces = evaluate(scenarios_path=args.scenarios,
+                            scenarios=args.only.split(",") if args.only else None,
+                            fcs=args.fc.split(","),
+                            variants=args.variants.split(",") if args.variants else None,
+                            runs=args.runs, seed=args.seed, workers=args.workers)
+    print(format_table(rows))
+    print()
+    print(format_checks(checks(rows)))
+    if args.json:
+        write_json(rows, args.json)
+        print(f"companion: wrote {args.json}")
+    if args.plots:
+        from companion.evaluation.plots import write_figures
+
+        written = write_figures(traces, args.plots)
+        print(f"companion: wrote {len(written)} figures into {args.plots}")
+    print(f"companion: evaluation took {time.perf_counter() - start:.0f} s")
+    return 0
+
+
+def _tune(args: argparse.Namespace) -> int:
+    from companion.config import tuned_gains_path
+    from companion.evaluation.tuning import load_tuning_set, tune, write_tuned
+    from companion.evaluation.variants import load_variants
+
+    known = load_variants()
+    names = args.variants.split(",") if args.variants else [
+        n for n, v in known.items() if v.method != "none"]
+    ts = load_tuning_set(args.tuning)
+    results = tune(args.fc.split(","), names, tuning_path=args.tuning, workers=args.workers)
+    out = args.out or tuned_gains_path()
+    write_tuned(results, out, args.tuning or "params/eval/tuning.yaml", len(ts.flights),
+                len(ts.grid))
+    print(f"companion: wrote {out}")
+    return 0
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     logging.basicConfig(level=args.log_level, stream=sys.stderr,
                         format="%(asctime)s %(levelname)s %(name)s: %(message)s")
-    handlers = {"dataset": _dataset, "train": _train, "predict-report": _report, "models": _models}
+    handlers = {"dataset": _dataset, "train": _train, "predict-report": _report, "models": _models,
+                "eval": _eval, "tune": _tune}
     try:
         return handlers[args.command](args)
     except ModuleNotFoundError as exc:

@@ -5,6 +5,7 @@ p_d(t), v_d(t), a_d(t) in local NED, metres and seconds, vectorized over times.
 
 from __future__ import annotations
 
+import bisect
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -52,8 +53,27 @@ class Trajectory:
         ddc[:, :4] = i[:, 1:5] * dc[:, 1:5]
         return np.concatenate([self.coeffs, dc, ddc], axis=2)
 
+    @cached_property
+    def _knot_list(self) -> list[float]:
+        return [float(k) for k in self.knots]
+
+    def _pva1(self, t: float) -> Array:
+        """p, v, a at one time as one (9,) array: the control loop's path, without broadcasting
+        (a few microseconds instead of tens)."""
+        tc = min(max(t, 0.0), self.duration)
+        seg = min(bisect.bisect_right(self._knot_list, tc) - 1, len(self.coeffs) - 1)
+        tau = tc - self._knot_list[seg]
+        t2 = tau * tau
+        out: Array = np.array([1.0, tau, t2, t2 * tau, t2 * t2, t2 * t2 * tau]) @ self._pva_coeffs[seg]
+        if not 0.0 <= t <= self.duration:
+            out[3:] = 0.0
+        return out
+
     def sample(self, t: npt.ArrayLike) -> tuple[Array, Array, Array]:
         """Position (m), velocity (m/s), acceleration (m/s^2) at times t: each (..., 3)."""
+        if isinstance(t, float | int):
+            pva = self._pva1(float(t))
+            return pva[:3], pva[3:6], pva[6:]
         t = np.asarray(t, dtype=float)
         # minimum/maximum, not np.clip: clip costs 5 us a call, and this runs in the control loop
         tc = np.minimum(np.maximum(t, 0.0), self.duration)
@@ -84,6 +104,9 @@ class Trajectory:
         kept inside the neighbouring table cells, so the result is the exact local minimum.
         """
         qa = np.asarray(q, dtype=float)
+        if qa.shape == (3,) and isinstance(t_hint, float | int) and window_s is not None:
+            t1, p1 = self._closest1(qa, float(t_hint), window_s)
+            return np.asarray(t1), p1
         shape = qa.shape[:-1]
         qf = qa.reshape(-1, 3)
         ts, ps = self._table
@@ -97,8 +120,8 @@ class Trajectory:
             hi = np.searchsorted(ts, hint + window_s, side="right")
             i = np.empty(len(qf), dtype=np.intp)
             for m in range(len(qf)):  # a few points per control step: slices beat a gather
-                a, b = min(int(lo[m]), n - 1), max(int(hi[m]), int(lo[m]) + 1)
-                i[m] = a + int(np.argmin(((ps[a:b] - qf[m]) ** 2).sum(axis=1)))
+                first, last = min(int(lo[m]), n - 1), max(int(hi[m]), int(lo[m]) + 1)
+                i[m] = first + int(np.argmin(((ps[first:last] - qf[m]) ** 2).sum(axis=1)))
         t_lo, t_hi = ts[np.maximum(i - 1, 0)], ts[np.minimum(i + 1, n - 1)]
         t = ts[i].copy()
         for _ in range(2):  # quadratic convergence from a 10 ms table: 1e-9 m
@@ -114,6 +137,32 @@ class Trajectory:
         t = np.where(better, t, ts[i])
         p = np.where(better[:, None], p, ps[i])
         return t.reshape(shape), p.reshape((*shape, 3))
+
+    def _closest1(self, q: Array, t_hint: float, window_s: float) -> tuple[float, Array]:
+        """closest() for one point and a window: the same search, in scalars."""
+        ts, ps = self._table
+        n = len(ts)
+        a = min(int(np.searchsorted(ts, t_hint - window_s)), n - 1)
+        b = max(int(np.searchsorted(ts, t_hint + window_s, side="right")), a + 1)
+        # coarse to fine: every 5th table point, then the cells around the best one
+        coarse = ps[a:b:5] - q
+        j = a + 5 * int(np.argmin((coarse * coarse).sum(axis=1)))
+        lo, hi = max(a, j - 5), min(b, j + 6)
+        diff = ps[lo:hi] - q
+        i = lo + int(np.argmin((diff * diff).sum(axis=1)))
+        t_lo, t_hi = float(ts[max(i - 1, 0)]), float(ts[min(i + 1, n - 1)])
+        t = float(ts[i])
+        # one Newton step: from within half a table cell the distance is then exact to ~1e-9 m
+        pva = self._pva1(t)
+        e = pva[:3] - q
+        h = float(pva[3:6] @ pva[3:6] + e @ pva[6:])
+        if h > 1e-12:
+            t = min(max(t - float(e @ pva[3:6]) / h, t_lo), t_hi)
+        p = self._pva1(t)[:3]
+        if float(((p - q) ** 2).sum()) > float((e * e).sum()):
+            return float(ts[i]), ps[i].copy()
+        return t, p
+
 
 
 def through(waypoints: npt.ArrayLike, *, speeds: Sequence[float] | float | None = None,

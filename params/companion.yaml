@@ -5,8 +5,9 @@
 rate_hz: 20                  # setpoint rate; the method's step k is one period (the paper's 20 Hz)
 support_k: 20                # K: samples collected before the first adaptation (the paper's K = 20)
 history_window: 2000         # samples kept for relearning (k-means prunes them to K)
-closest_window_s: 2.0        # the closest point is searched within +-this of the time index, so
-                             # that a path crossing itself is not matched to its other pass
+closest_window_s: 1.0        # the closest point is searched within +-this of the vehicle's progress
+                             # along the path, so that a path crossing itself is not matched to
+                             # its other pass
 limits:
   correction_max_m: 1.0            # |c|: the reference never moves further from the path
   correction_speed_max_m_s: 1.0    # |c(k+1) - c(k)| / dt: no step in the reference

@@ -7,17 +7,19 @@ Test scenarios are never flown here.
 
 from __future__ import annotations
 
+import datetime
 import itertools
+from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field
 
-from companion.config import Gains, TrackerConfig
+from companion.config import Gains, TrackerConfig, load_tracker_config
 from companion.evaluation.metrics import path_deviation
 from companion.evaluation.runs import Flight, fly_variants
-from companion.evaluation.variants import Models, Variant, variant_method
+from companion.evaluation.variants import Models, Variant, load_variants, variant_method
 from companion.learning.training_sets import TrajectorySet
 from companion.scenarios import repo_root
 from companion.yamlfile import locate, read_yaml, validated
@@ -90,3 +92,70 @@ def tune_variant(v: Variant, fc: str, ts: TuningSet, cfg: TrackerConfig,
     table = [(ts.grid[i], float(np.mean(s))) for i, s in scores.items()]
     best = min(table, key=lambda gs: gs[1])
     return best[0], best[1], table
+
+
+@dataclass(frozen=True)
+class TuneJob:
+    fc: str
+    variant: str
+    tuning_path: str | None
+
+
+@dataclass(frozen=True)
+class TuneResult:
+    fc: str
+    variant: str
+    gains: Gains
+    score_cm: float  # mean average path deviation over the tuning flights, cm
+    default_cm: float  # the same for the default gains of params/companion.yaml
+
+
+def run_tune_job(job: TuneJob) -> TuneResult:
+    cfg = load_tracker_config()
+    v = load_variants()[job.variant]
+    ts = load_tuning_set(job.tuning_path)
+    default = cfg.method(v.method).gains
+    if default not in ts.grid:
+        ts = TuningSet(ts.flights, [*ts.grid, default], ts.runs)
+    gains, score, table = tune_variant(v, job.fc, ts, cfg, Models())
+    default_score = next(s for g, s in table if g == default)
+    return TuneResult(job.fc, job.variant, gains, 100 * score, 100 * default_score)
+
+
+def tune(fcs: list[str], variants: list[str], *, tuning_path: str | None = None,
+         workers: int = 2, progress: bool = True) -> list[TuneResult]:
+    """Tune every (FC profile, variant) with gains; one process per job."""
+    jobs = [TuneJob(fc, v, tuning_path) for fc in fcs for v in variants]
+    results: list[TuneResult] = []
+    with ProcessPoolExecutor(max_workers=workers) as pool:
+        futures = {pool.submit(run_tune_job, j): j for j in jobs}
+        for fut in as_completed(futures):
+            r = fut.result()
+            results.append(r)
+            if progress:
+                print(f"  [{len(results)}/{len(jobs)}] {r.fc} {r.variant}: kp {r.gains.kp} "
+                      f"ki {r.gains.ki} kd {r.gains.kd} -> {r.score_cm:.2f} cm "
+                      f"(defaults {r.default_cm:.2f} cm)", flush=True)
+    order = {(j.fc, j.variant): i for i, j in enumerate(jobs)}
+    return sorted(results, key=lambda r: order[(r.fc, r.variant)])
+
+
+def write_tuned(results: list[TuneResult], path: Path, ts_path: str, n_flights: int,
+                n_grid: int) -> None:
+    lines = [
+        "# Gains chosen by `companion tune` on the tuning set (training missions and faults only;",
+        "# no test scenario is flown). Each (FC profile, variant) flew every grid point on every",
+        "# tuning flight; the lowest mean average path deviation won. Regenerate, do not edit.",
+        "provenance:",
+        f"  tuning_set: {ts_path}",
+        f"  flights: {n_flights}",
+        f"  grid_points: {n_grid}",
+        f"  date: '{datetime.date.today().isoformat()}'",
+        "gains:",
+    ]
+    for fc in sorted({r.fc for r in results}):
+        lines.append(f"  {fc}:")
+        for r in (r for r in results if r.fc == fc):
+            lines.append(f"    {r.variant}: {{kp: {r.gains.kp}, ki: {r.gains.ki}, kd: {r.gains.kd}}}"
+                         f"   # {r.score_cm:.2f} cm on the tuning set (defaults {r.default_cm:.2f})")
+    path.write_text("\n".join(lines) + "\n")

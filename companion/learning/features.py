@@ -10,6 +10,7 @@ from __future__ import annotations
 
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
 import numpy.typing as npt
@@ -55,14 +56,18 @@ class FeatureSet:
     def predicts_velocity(self) -> bool:
         return "dv" in self.outputs
 
+    @cached_property
+    def _columns(self) -> npt.NDArray[np.intp]:
+        """Columns of the stacked terms (see x) that this set's inputs take, in order."""
+        return np.concatenate([np.arange(3 * INPUT_TERMS.index(t), 3 * INPUT_TERMS.index(t) + 3)
+                               for t in self.inputs])
+
     def x(self, s: StepInputs) -> Array:
-        """(N, n_in) network inputs."""
-        terms: dict[str, Callable[[], Array]] = {
-            "dr": lambda: s.sp - s.p, "drv": lambda: s.sp_v - s.v, "v": lambda: s.v,
-            "a": lambda: s.a, "dr_prev": lambda: s.prev_sp - s.p,
-            "drv_prev": lambda: s.prev_sp_v - s.v, "ref_a": lambda: s.ref_a,
-        }
-        return np.concatenate([terms[t]() for t in self.inputs], axis=-1)
+        """(N, n_in) network inputs (also for one sample: this runs in the control loop, so the
+        terms are stacked once and the set's columns taken, instead of one array per term)."""
+        stacked = np.concatenate([s.sp - s.p, s.sp_v - s.v, s.v, s.a, s.prev_sp - s.p,
+                                  s.prev_sp_v - s.v, s.ref_a], axis=-1)  # INPUT_TERMS order
+        return stacked[..., self._columns]
 
     def y(self, p: Array, v: Array, p_next: Array, v_next: Array, dt: float) -> Array:
         """(N, n_out) targets from the state at k and k+1."""
@@ -73,10 +78,12 @@ class FeatureSet:
 
     def next_state(self, p: Array, v: Array, y: Array, dt: float) -> tuple[Array, Array]:
         """Predicted p(k+1), v(k+1) from a prediction y; without dv, v(k+1) = dp / Δ."""
-        parts = dict(zip(self.outputs, np.split(y, len(self.outputs), axis=-1), strict=True))
-        p_next = p + parts["dp"] if "dp" in parts else p + v * dt + parts["dp_res"]
-        v_next = v + parts["dv"] if "dv" in parts else (p_next - p) / dt
-        return p_next, v_next
+        o = self.outputs  # the first output is the position term, dp or dp_res
+        p_next = p + y[..., :3] if o[0] == "dp" else p + v * dt + y[..., :3]
+        if "dv" in o:
+            i = 3 * o.index("dv")
+            return p_next, v + y[..., i:i + 3]
+        return p_next, (p_next - p) / dt
 
 
 FEATURE_SETS: Mapping[str, FeatureSet] = {fs.name: fs for fs in (

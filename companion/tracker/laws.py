@@ -6,6 +6,8 @@ gain moves the reference to the side opposite the drift (paper eqs. deviation, r
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 import numpy.typing as npt
 
@@ -25,7 +27,7 @@ def pid(e: Array, e_prev: Array, integral: Array, g: Gains) -> Array:
 
 def clamp_norm(v: Array, limit: float) -> Array:
     """v scaled down to norm `limit` if longer (direction kept)."""
-    n = float(np.linalg.norm(v))
+    n = math.sqrt(float(v @ v))  # not np.linalg.norm: 4 times slower on a 3-vector
     return v * (limit / n) if n > limit else v
 
 

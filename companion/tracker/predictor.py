@@ -46,9 +46,12 @@ class ModelPredictor:
     def rollout(self, now: Now, sp: Array, sp_v: Array, ref_a: Array) -> Array:
         m = sp.shape[0]
 
-        def rows(x: Array) -> Array:
-            return np.broadcast_to(x, (m, 3))
+        def rows(x: Array) -> Array:  # a view, not broadcast_to: this runs every control step
+            return x[None, :] if m == 1 else np.repeat(x[None, :], m, axis=0)
 
-        p, _ = rollout(self.model, rows(now.p), rows(now.v), rows(now.a), rows(now.prev_sp),
-                       rows(now.prev_sp_v), sp, sp_v, ref_a)
+        # an adapted model may be finite yet huge off its data: the Tracker's guard catches the
+        # overflowing prediction, so it need not warn here
+        with np.errstate(over="ignore", invalid="ignore"):
+            p, _ = rollout(self.model, rows(now.p), rows(now.v), rows(now.a), rows(now.prev_sp),
+                           rows(now.prev_sp_v), sp, sp_v, ref_a)
         return p

@@ -94,6 +94,7 @@ class Tracker:
         self.training_steps = np.empty(0, dtype=np.intp)  # samples of the last (re)adaptation
         self._k = 0
         self._t = 0.0
+        self._progress = 0.0  # s: time of the closest point to the last observed position
         self._p = self._v = self._a = NAN3
         self._v_prev: Array | None = None
         self._d = np.zeros(3)
@@ -134,9 +135,14 @@ class Tracker:
         if self._sent is not None:
             self._record(p, v)
             if not np.isnan(self._validation).any() and self.method.monitor is not None:
-                self._valid = bool(np.linalg.norm(self._validation - p) <= self.method.monitor.delta_m)
+                miss = self._validation - p
+                self._valid = bool(miss @ miss <= self.method.monitor.delta_m ** 2)
         self._p, self._v, self._a, self._v_prev = p, v, a, v
-        _, nearest = self.trajectory.closest(p, t_hint=self._t, window_s=self.cfg.closest_window_s)
+        # searched around the progress along the path, not the clock: a lagging vehicle stays
+        # matched to its own pass on a path that loops back
+        progress, nearest = self.trajectory.closest(p, t_hint=self._progress + self.dt,
+                                                    window_s=self.cfg.closest_window_s)
+        self._progress = float(progress)
         self._d_prev, self._d = self._d, nearest - p
         if self.correcting:
             self._integrate(self._d)
@@ -199,7 +205,7 @@ class Tracker:
             if self._absurd(prediction):
                 fallback = True
             else:
-                _, nearest = self.trajectory.closest(prediction, t_hint=t_next,
+                _, nearest = self.trajectory.closest(prediction, t_hint=self._progress + self.dt,
                                                      window_s=self.cfg.closest_window_s)
                 d_pred = (nearest - prediction) * self._mask
                 c = pid(d_pred, self._d, self._integral + d_pred, self.method.gains)
@@ -209,9 +215,7 @@ class Tracker:
                 c, prediction, fallback = self._lookahead(now, t_next, c)
         c = self._limit(c * self._mask)
         r = pd_ + c
-        if self.method.velocity == "desired":  # the correction moves the position only
-            r_v = vd_.copy()
-        elif self.method.velocity == "feedforward" or self._sent is None or not self.correcting:
+        if self.method.velocity == "feedforward" or self._sent is None or not self.correcting:
             r_v = vd_ + (c - self._c) / self.dt
         else:  # the paper: r_v(k+1) = (r(k+1) - r(k)) / dt
             r_v = (r - self._sent.sp) / self.dt
@@ -235,18 +239,21 @@ class Tracker:
 
     def _predict(self, now: Now, sp: Array, sp_v: Array, ref_a: Array) -> Array:
         assert self.predictor is not None
-        return self.predictor.rollout(now, sp[None, None], sp_v[None, None], ref_a[None, None])[0, 0]
+        out: Array = self.predictor.rollout(now, sp[None, None], sp_v[None, None],
+                                            ref_a[None, None])[0, 0]
+        return out
 
     def _absurd(self, prediction: Array) -> bool:
         if not np.isfinite(prediction).all():
             return True
-        drift = np.linalg.norm(prediction - self._p - self._v * self.dt)
-        return bool(drift > self.cfg.limits.prediction_jump_max_m)
+        drift = prediction - self._p - self._v * self.dt
+        return bool(drift @ drift > self.cfg.limits.prediction_jump_max_m ** 2)
 
     def _lookahead(self, now: Now, t_next: float, rule: Array) -> tuple[Array, Array, bool]:
         """The next correction from the model's forecast over the horizon, the correction held."""
         la = self.method.lookahead
-        assert la is not None and self.predictor is not None
+        assert la is not None
+        assert self.predictor is not None
         p_d, v_d, a_d = self.trajectory.sample(t_next + self.dt * np.arange(la.horizon))
         with np.errstate(all="ignore"):
             expected = self.predictor.rollout(now, (p_d + self._c)[None], v_d[None], a_d[None])[0]

@@ -1,0 +1,157 @@
+"""`companion eval`: the paper's table and the ablations, from closed-loop runs in the SITL batch mode.
+
+One job per (scenario, FC profile) flies every variant on the same eight perturbed starts; jobs
+run in a process pool. A row is the median over the runs (and the worst of them).
+"""
+
+from __future__ import annotations
+
+import json
+import os
+from collections.abc import Sequence
+from concurrent.futures import ProcessPoolExecutor
+from dataclasses import asdict, dataclass
+from pathlib import Path
+
+import numpy as np
+import numpy.typing as npt
+
+from companion.config import load_tracker_config, load_tuned_gains
+from companion.evaluation.metrics import path_deviation, tracking_error
+from companion.evaluation.runs import Run, fly_variants, scenario_flight
+from companion.evaluation.variants import Models, load_variants, variant_method
+from companion.scenarios import load_scenarios
+
+Array = npt.NDArray[np.float64]
+JSON_KEYS = ("scenario", "fc", "variant", "avg_dev_cm", "worst_avg_dev_cm", "max_dev_cm",
+             "track_err_cm", "relearns", "step_ms_p99")
+
+
+@dataclass(frozen=True)
+class Row:
+    scenario: str
+    fc: str
+    variant: str
+    avg_dev_cm: float  # median over runs of the mean path deviation (the paper's metric)
+    worst_avg_dev_cm: float  # the worst run's mean path deviation
+    max_dev_cm: float  # median over runs of the largest path deviation
+    track_err_cm: float  # median over runs of the mean |p(t) - p_d(t)|
+    relearns: int  # median over runs
+    step_ms_p99: float  # Tracker compute per step, all runs, relearning excluded
+    relearn_ms_p99: float  # per relearn (NaN: none)
+
+    def json(self) -> dict[str, object]:
+        d = asdict(self)
+        return {k: d[k] for k in JSON_KEYS}
+
+
+@dataclass(frozen=True)
+class Trace:
+    """What the figures need of one run (the first perturbed start of each variant)."""
+
+    scenario: str
+    fc: str
+    variant: str
+    t: Array
+    p: Array
+    r: Array
+    dev: Array
+    training_p: Array | None
+    desired: Array  # the desired path, densely sampled
+    obstacles: tuple[tuple[Array, float], ...]
+
+
+@dataclass(frozen=True)
+class Job:
+    scenarios_path: str | None
+    scenario: str
+    fc: str
+    variants: tuple[str, ...]
+    runs: int
+    seed: int
+
+
+def _row(scenario: str, fc: str, variant: str, runs: list[Run], dev: list[Array],
+         track: list[Array]) -> Row:
+    avg = [100 * float(d.mean()) for d in dev]
+    steps = np.concatenate([r.step_s for r in runs])
+    relearn = [s for r in runs for s in r.relearn_s]
+    return Row(scenario, fc, variant, float(np.median(avg)), float(np.max(avg)),
+               float(np.median([100 * d.max() for d in dev])),
+               float(np.median([100 * e.mean() for e in track])),
+               int(np.median([len(r.relearn_at) for r in runs])),
+               1e3 * float(np.percentile(steps, 99)),
+               1e3 * float(np.percentile(relearn, 99)) if relearn else float("nan"))
+
+
+def run_job(job: Job) -> tuple[list[Row], list[Trace]]:
+    cfg = load_tracker_config()
+    variants = load_variants()
+    tuned = load_tuned_gains()
+    scenario = load_scenarios(job.scenarios_path, names=[job.scenario])[0]
+    flight = scenario_flight(scenario)
+    chosen = [(variants[v], variant_method(variants[v], cfg, job.fc, tuned=tuned))
+              for v in job.variants]
+    runs = fly_variants(flight, job.fc, chosen, cfg=cfg, models=Models(), runs=job.runs,
+                        seed=job.seed)
+    traj = flight.trajectory
+    desired = traj.position(np.linspace(0.0, traj.duration, 400))
+    rows, traces = [], []
+    for v in job.variants:
+        mine = [r for r in runs if r.variant == v]
+        dev = [path_deviation(traj, r.p) for r in mine]
+        track = [tracking_error(traj, r.t, r.p) for r in mine]
+        rows.append(_row(job.scenario, job.fc, v, mine, dev, track))
+        first = mine[0]
+        traces.append(Trace(job.scenario, job.fc, v, first.t, first.p, first.r, dev[0],
+                            first.training_p, desired, flight.obstacles))
+    return rows, traces
+
+
+def evaluate(*, scenarios_path: str | None = None, scenarios: Sequence[str] | None = None,
+             fcs: Sequence[str] = ("pd", "px4"), variants: Sequence[str] | None = None,
+             runs: int = 8, seed: int = 0, workers: int | None = None,
+             progress: bool = True) -> tuple[list[Row], list[Trace]]:
+    """Every (scenario, FC profile, variant) row, in a deterministic order."""
+    names = [s.name for s in load_scenarios(scenarios_path, names=list(scenarios) if scenarios else None)]
+    known = load_variants()
+    chosen = tuple(variants) if variants else tuple(known)
+    unknown = [v for v in chosen if v not in known]
+    if unknown:
+        raise ValueError(f"unknown variant {', '.join(unknown)} (known: {', '.join(known)})")
+    jobs = [Job(scenarios_path, s, fc, chosen, runs, seed) for s in names for fc in fcs]
+    n_workers = workers or min(len(jobs), os.cpu_count() or 1)
+    results: list[tuple[list[Row], list[Trace]]] = []
+    if n_workers <= 1:
+        for i, job in enumerate(jobs):
+            results.append(run_job(job))
+            _progress(progress, i + 1, len(jobs), job)
+    else:
+        with ProcessPoolExecutor(max_workers=n_workers) as pool:
+            for i, (job, res) in enumerate(zip(jobs, pool.map(run_job, jobs), strict=True)):
+                results.append(res)
+                _progress(progress, i + 1, len(jobs), job)
+    rows = [r for res in results for r in res[0]]
+    traces = [t for res in results for t in res[1]]
+    return rows, traces
+
+
+def _progress(on: bool, done: int, total: int, job: Job) -> None:
+    if on:
+        print(f"  [{done}/{total}] {job.scenario} on {job.fc}", flush=True)
+
+
+def format_table(rows: Sequence[Row]) -> str:
+    head = (f"{'scenario':<12} {'fc':<4} {'variant':<13} {'avg cm':>7} {'worst':>7} "
+            f"{'max cm':>7} {'track cm':>8} {'relearns':>8} {'step p99 ms':>11} {'relearn p99 ms':>14}")
+    lines = [head, "-" * len(head)]
+    for r in rows:
+        lines.append(f"{r.scenario:<12} {r.fc:<4} {r.variant:<13} {r.avg_dev_cm:7.2f} "
+                     f"{r.worst_avg_dev_cm:7.2f} {r.max_dev_cm:7.2f} {r.track_err_cm:8.2f} "
+                     f"{r.relearns:8d} {r.step_ms_p99:11.3f} {r.relearn_ms_p99:14.2f}")
+    return "\n".join(lines)
+
+
+def write_json(rows: Sequence[Row], path: Path) -> None:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(json.dumps({"rows": [r.json() for r in rows]}, indent=1) + "\n")
