@@ -152,14 +152,14 @@ class Trajectory:
         i = lo + int(np.argmin((diff * diff).sum(axis=1)))
         t_lo, t_hi = float(ts[max(i - 1, 0)]), float(ts[min(i + 1, n - 1)])
         t = float(ts[i])
-        # one Newton step: from within half a table cell the distance is then exact to ~1e-9 m
-        pva = self._pva1(t)
-        e = pva[:3] - q
-        h = float(pva[3:6] @ pva[3:6] + e @ pva[6:])
-        if h > 1e-12:
-            t = min(max(t - float(e @ pva[3:6]) / h, t_lo), t_hi)
+        for _ in range(2):  # as in the vector search (slow starts from rest need the second)
+            pva = self._pva1(t)
+            e = pva[:3] - q
+            h = float(pva[3:6] @ pva[3:6] + e @ pva[6:])
+            if h > 1e-12:
+                t = min(max(t - float(e @ pva[3:6]) / h, t_lo), t_hi)
         p = self._pva1(t)[:3]
-        if float(((p - q) ** 2).sum()) > float((e * e).sum()):
+        if float(((p - q) ** 2).sum()) > float(((ps[i] - q) ** 2).sum()):
             return float(ts[i]), ps[i].copy()
         return t, p
 

@@ -94,7 +94,8 @@ class Tracker:
         self.training_steps = np.empty(0, dtype=np.intp)  # samples of the last (re)adaptation
         self._k = 0
         self._t = 0.0
-        self._progress = 0.0  # s: time of the closest point to the last observed position
+        # s: time of the closest point to the last observed position (None: start from the clock)
+        self._progress: float | None = None
         self._p = self._v = self._a = NAN3
         self._v_prev: Array | None = None
         self._d = np.zeros(3)
@@ -135,12 +136,14 @@ class Tracker:
         if self._sent is not None:
             self._record(p, v)
             if not np.isnan(self._validation).any() and self.method.monitor is not None:
-                miss = self._validation - p
-                self._valid = bool(miss @ miss <= self.method.monitor.delta_m ** 2)
+                miss = np.abs(self._validation - p)  # max first: a wild model's square overflows
+                delta = self.method.monitor.delta_m
+                self._valid = bool(miss.max() <= delta and miss @ miss <= delta * delta)
         self._p, self._v, self._a, self._v_prev = p, v, a, v
         # searched around the progress along the path, not the clock: a lagging vehicle stays
         # matched to its own pass on a path that loops back
-        progress, nearest = self.trajectory.closest(p, t_hint=self._progress + self.dt,
+        hint = self._t if self._progress is None else self._progress + self.dt
+        progress, nearest = self.trajectory.closest(p, t_hint=hint,
                                                     window_s=self.cfg.closest_window_s)
         self._progress = float(progress)
         self._d_prev, self._d = self._d, nearest - p
@@ -205,7 +208,7 @@ class Tracker:
             if self._absurd(prediction):
                 fallback = True
             else:
-                _, nearest = self.trajectory.closest(prediction, t_hint=self._progress + self.dt,
+                _, nearest = self.trajectory.closest(prediction, t_hint=self._hint() + self.dt,
                                                      window_s=self.cfg.closest_window_s)
                 d_pred = (nearest - prediction) * self._mask
                 c = pid(d_pred, self._d, self._integral + d_pred, self.method.gains)
@@ -237,6 +240,9 @@ class Tracker:
         return Command(self._t, r, r_v, pd_, vd_, c, self._d, prediction, validation,
                        self._valid, self._due, fallback, phase)
 
+    def _hint(self) -> float:
+        return self._t if self._progress is None else self._progress
+
     def _predict(self, now: Now, sp: Array, sp_v: Array, ref_a: Array) -> Array:
         assert self.predictor is not None
         out: Array = self.predictor.rollout(now, sp[None, None], sp_v[None, None],
@@ -246,8 +252,9 @@ class Tracker:
     def _absurd(self, prediction: Array) -> bool:
         if not np.isfinite(prediction).all():
             return True
-        drift = prediction - self._p - self._v * self.dt
-        return bool(drift @ drift > self.cfg.limits.prediction_jump_max_m ** 2)
+        drift = np.abs(prediction - self._p - self._v * self.dt)
+        limit = self.cfg.limits.prediction_jump_max_m
+        return bool(drift.max() > limit or drift @ drift > limit * limit)
 
     def _lookahead(self, now: Now, t_next: float, rule: Array) -> tuple[Array, Array, bool]:
         """The next correction from the model's forecast over the horizon, the correction held."""

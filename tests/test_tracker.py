@@ -1,0 +1,281 @@
+"""The Tracker's equations against values worked by hand, its safeguards, and its invariants."""
+
+from __future__ import annotations
+
+import time
+from concurrent.futures import ThreadPoolExecutor
+from dataclasses import dataclass
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from companion.config import Gains, Method, Monitor, TrackerConfig, load_tracker_config
+from companion.learning.model import load_model
+from companion.scenarios import repo_root
+from companion.tracker import Command, Now, Tracker, relearn
+from companion.tracker.laws import clamp_norm, lookahead_step, pid
+from companion.trajectory import through
+
+DT = 0.05
+# a straight line at a constant 1 m/s along north, 1 m up: p_d(t) = [t, 0, -1]
+LINE = through([[0, 0, -1], [10, 0, -1]], durations=[10.0], start_velocity=[1, 0, 0],
+               end_velocity=[1, 0, 0])
+
+
+@dataclass
+class Offset:
+    """A predictor that says: the vehicle lands on the setpoint plus a fixed offset."""
+
+    offset: np.ndarray
+
+    def rollout(self, now: Now, sp: np.ndarray, sp_v: np.ndarray, ref_a: np.ndarray) -> np.ndarray:
+        out: np.ndarray = sp + self.offset
+        return out
+
+
+def cfg(**limits: float) -> TrackerConfig:
+    base = load_tracker_config()
+    big = {"correction_max_m": 100.0, "correction_speed_max_m_s": 1e4, "integral_max_m": 100.0,
+           "speed_max_m_s": 1e4, "prediction_jump_max_m": 100.0}
+    big.update(limits)
+    return base.model_copy(update={"limits": base.limits.model_copy(update=big)})
+
+
+def paper(kp: float = 1.0, ki: float = 0.1, kd: float = 0.5) -> Method:
+    return Method(law="paper", gains=Gains(kp=kp, ki=ki, kd=kd), velocity="difference",
+                  monitor=Monitor(delta_m=0.02))
+
+
+def test_line_is_what_the_hand_calculations_assume() -> None:
+    p, v, _ = LINE.sample(np.array([0.0, 0.05, 3.3]))
+    assert np.allclose(p, np.array([[0, 0, -1], [0.05, 0, -1], [3.3, 0, -1]]))
+    assert np.allclose(v, [1, 0, 0])
+
+
+def test_paper_law_step_by_step() -> None:
+    tr = Tracker(LINE, paper(), cfg(), predictor=Offset(np.array([0, 0.1, 0])))
+    tr.observe(0.0, [0.0, 0.02, -1.0], [1.0, 0, 0])
+    c0 = tr.command()
+    # d(0) = closest - p = (0, -0.02, 0); p~(1) = p_d(1) + (0, 0.1, 0) = (0.05, 0.1, -1)
+    # d~(1) = (0.05, 0, -1) - p~(1) = (0, -0.1, 0)
+    # c = kp d~ + kd (d~ - d(0)) + ki (d(0) + d~) = -0.1 + 0.5 (-0.08) + 0.1 (-0.12) = -0.152
+    assert np.allclose(c0.d, [0, -0.02, 0])
+    assert np.allclose(c0.prediction, [0.05, 0.1, -1])
+    assert np.allclose(c0.c, [0, -0.152, 0])
+    assert np.allclose(c0.r, [0.05, -0.152, -1])
+    assert np.allclose(c0.validation, c0.r + [0, 0.1, 0])  # p~_r(1): the same model under r
+    assert c0.valid is None  # nothing to check yet
+    # step 1: the vehicle lands 2 mm from p~_r(1): valid. d(1) = (0, 0.05, 0), sum d = 0.03
+    tr.observe(DT, [0.05, -0.05, -1.0], [1.0, 0, 0])
+    c1 = tr.command()
+    assert c1.valid is True
+    # c = -0.1 + 0.5 (-0.1 - 0.05) + 0.1 (0.03 - 0.1) = -0.182
+    assert np.allclose(c1.c, [0, -0.182, 0])
+    # r_v(2) = (r(2) - r(1)) / dt = ((0.1, -0.182) - (0.05, -0.152)) / 0.05 = (1, -0.6)
+    assert np.allclose(c1.r_v, [1.0, -0.6, 0.0])
+    # step 2: 28 cm from p~_r(2): the model is invalid (delta 2 cm)
+    tr.observe(2 * DT, [0.1, 0.2, -1.0], [1.0, 0, 0])
+    assert tr.command().valid is False
+
+
+def test_non_learned_rule_on_the_observed_deviation() -> None:
+    m = Method(law="observed", gains=Gains(kp=2.0, ki=0.5, kd=0.25))
+    tr = Tracker(LINE, m, cfg())
+    tr.observe(0.0, [0.0, 0.1, -1.0], [1, 0, 0])
+    c0 = tr.command()
+    # d(0) = (0, -0.1, 0); d(-1) = 0: c = 2 (-0.1) + 0.25 (-0.1) + 0.5 (-0.1) = -0.275
+    assert np.allclose(c0.c, [0, -0.275, 0])
+    assert c0.prediction.shape == (3,)
+    assert np.isnan(c0.prediction).all()
+    tr.observe(DT, [0.05, 0.04, -0.98], [1, 0, 0])
+    c1 = tr.command()
+    # d(1) = (0, -0.04, -0.02); sum = (0, -0.14, -0.02)
+    expected = 2 * np.array([0, -0.04, -0.02]) + 0.25 * np.array([0, 0.06, -0.02]) \
+        + 0.5 * np.array([0, -0.14, -0.02])
+    assert np.allclose(c1.c, expected)
+
+
+def test_pid_and_lookahead_step_by_hand() -> None:
+    g = Gains(kp=1.5, ki=0.2, kd=0.3)
+    assert np.allclose(pid(np.array([1.0, 0, 0]), np.array([0.5, 0, 0]), np.array([2.0, 0, 0]), g),
+                       [1.5 + 0.3 * 0.5 + 0.4, 0, 0])
+    p_d = np.zeros((4, 3))
+    expected = np.array([[9, 9, 9], [9, 9, 9], [0.1, 0, 0], [0.3, 0, 0]])  # first half ignored
+    c = lookahead_step(np.array([0.0, 0.01, 0]), p_d, expected, np.array([0, 0, 0.05]),
+                       np.array([1.0, 1.0, 0.0]), 0.5, 0.2)
+    # e = -(0.1 + 0.3) / 2 = -0.2 on north; ki d = 0.01 on down, masked away
+    assert np.allclose(c, [-0.1, 0.01, 0.0])
+    assert np.allclose(clamp_norm(np.array([3.0, 4.0, 0]), 1.0), [0.6, 0.8, 0])
+
+
+def test_no_correction_on_z_when_told() -> None:
+    tr = Tracker(LINE, paper(), cfg(), predictor=Offset(np.array([0, 0.1, 0.1])), correct_z=False)
+    tr.observe(0.0, [0, 0, -0.9], [1, 0, 0])
+    c = tr.command()
+    assert c.c[2] == 0.0
+    assert c.c[1] != 0.0
+
+
+def model() -> object:
+    return load_model(repo_root() / "params" / "models" / "paper-table1-pd")
+
+
+def fly_line(tr: Tracker, steps: int, side: float = 0.03, start: int = 0) -> list[Command]:
+    out = []
+    for k in range(start, start + steps):
+        t = k * DT
+        out.append(tr.step(t, LINE.position(t) + [0, side, 0], [1.0, 0, 0]))
+    return out
+
+
+def test_integral_starts_when_correcting_starts_and_is_clamped() -> None:
+    c = cfg(integral_max_m=0.05)
+    tr = Tracker(LINE, paper(ki=0.5), c, model=model())  # type: ignore[arg-type]
+    # samples need a(k), so the first is step 1's, complete when p(2) arrives: K samples exist
+    # at step K + 1, and the first correction is sent then
+    cmds = fly_line(tr, c.support_k + 2)
+    for cmd in cmds[:-1]:
+        assert cmd.phase == "collecting"  # uncorrected while the first K samples are collected
+        assert np.array_equal(cmd.r, cmd.p_d)
+        assert np.array_equal(cmd.r_v, cmd.v_d)
+    assert cmds[-1].phase == "correcting"
+    # the integral holds only the steps since correcting started (a prototype dumped all of
+    # the uncorrected steps' deviation into c at once), and never more than integral_max / ki
+    assert np.allclose(tr._integral, 0.0)
+    fly_line(tr, 1, start=c.support_k + 2)
+    assert np.allclose(tr._integral, [0, -0.03, 0])
+    fly_line(tr, 60, start=c.support_k + 3)
+    assert 0.5 * np.linalg.norm(tr._integral) <= 0.05 + 1e-12
+
+
+def test_caps_on_the_correction_and_the_velocity() -> None:
+    c = cfg(correction_max_m=0.3, correction_speed_max_m_s=0.5, speed_max_m_s=2.0)
+    tr = Tracker(LINE, paper(kp=3.0), c, predictor=Offset(np.array([0, 5.0, 0])))
+    prev = np.zeros(3)
+    for k in range(40):
+        tr.observe(k * DT, LINE.position(k * DT) + [0, 0.5, 0], [1, 0, 0])
+        cmd = tr.command()
+        assert np.linalg.norm(cmd.c) <= 0.3 + 1e-12
+        assert np.linalg.norm(cmd.c - prev) <= 0.5 * DT + 1e-12  # no step in the reference
+        assert np.linalg.norm(cmd.r_v) <= 2.0 + 1e-12
+        prev = cmd.c
+    assert np.linalg.norm(prev) == pytest.approx(0.3)
+
+
+@pytest.mark.parametrize("bad", [np.nan, np.inf, 1e3])
+def test_guard_falls_back_on_nan_infinite_or_absurd_predictions(bad: float) -> None:
+    tr = Tracker(LINE, paper(), cfg(prediction_jump_max_m=0.5),
+                 predictor=Offset(np.array([0, bad, 0])))
+    tr.observe(0.0, [0, 0.02, -1], [1, 0, 0])
+    cmd = tr.command()
+    assert cmd.fallback
+    assert np.array_equal(cmd.c, np.zeros(3))  # the uncorrected reference
+    assert np.isfinite(cmd.r).all()
+    assert np.isfinite(cmd.r_v).all()
+    assert tr.fallbacks == 1
+
+
+def test_nan_telemetry_flies_uncorrected_and_learns_nothing() -> None:
+    tr = Tracker(LINE, paper(), cfg(), model=model())  # type: ignore[arg-type]
+    fly_line(tr, 5)
+    n = len(tr.history) if tr.history is not None else 0
+    tr.observe(5 * DT, [np.nan, 0, -1], [1, 0, 0])
+    cmd = tr.command()
+    assert np.isfinite(cmd.r).all()
+    assert np.allclose(cmd.c, 0.0)
+    fly_line(tr, 1, start=6)
+    assert tr.history is not None  # the glitch gave no sample
+    assert len(tr.history) == n
+
+
+def test_monitor_triggers_relearning_and_the_history_stays_bounded() -> None:
+    c = load_tracker_config()
+    c = c.model_copy(update={"history_window": 30})
+    tr = Tracker(LINE, paper(), c, model=model())  # type: ignore[arg-type]
+    k = c.support_k + 2
+    fly_line(tr, k)
+    assert tr.ready
+    # the vehicle jumps 30 cm away from what the model expected: s = 0, relearn
+    assert tr.observe(k * DT, LINE.position(k * DT) + [0, 0.3, 0], [1, 0, 0])
+    tr.command()
+    fly_line(tr, 40, start=k + 1)  # the evaluator's loop relearns in line when due
+    assert tr.relearns >= 1
+    assert tr.history is not None
+    assert len(tr.history) == 30
+    job = tr.relearn_job()
+    assert len(job.x) == 30
+    assert job.k == c.support_k
+    assert (np.diff(job.steps) > 0).all()  # oldest first
+
+
+@settings(max_examples=30, deadline=None)
+@given(kp=st.floats(0.0, 3.0), ki=st.floats(0.0, 1.5), kd=st.floats(0.0, 0.5),
+       t0=st.floats(0.0, 8.0))
+def test_no_correction_when_the_prediction_equals_the_path(kp: float, ki: float, kd: float,
+                                                          t0: float) -> None:
+    tr = Tracker(LINE, paper(kp, ki, kd), cfg(), predictor=Offset(np.zeros(3)))
+    for k in range(10):
+        t = t0 + k * DT
+        tr.observe(t, LINE.position(t), [1.0, 0, 0])
+        cmd = tr.command()
+        assert np.allclose(cmd.c, 0.0, atol=1e-9)
+        assert np.allclose(cmd.r, LINE.position(t + DT), atol=1e-9)
+
+
+@settings(max_examples=60, deadline=None)
+@given(offset=st.lists(st.one_of(st.floats(allow_nan=True, allow_infinity=True),
+                                 st.floats(-10.0, 10.0)), min_size=3, max_size=3),
+       side=st.floats(-2.0, 2.0), kp=st.floats(0.0, 3.0), law=st.sampled_from(["paper", "lookahead"]))
+def test_the_output_is_always_bounded_and_finite(offset: list[float], side: float, kp: float,
+                                                 law: str) -> None:
+    base = load_tracker_config()
+    m = base.method("best") if law == "lookahead" else paper(kp=kp)
+    m = m.model_copy(update={"gains": Gains(kp=kp, ki=0.5, kd=0.5)})
+    lim = base.limits
+    tr = Tracker(LINE, m, base, predictor=Offset(np.array(offset, dtype=float)))
+    prev = np.zeros(3)
+    for k in range(8):
+        tr.observe(k * DT, LINE.position(k * DT) + [0, side, 0], [1.0, 0, 0])
+        cmd = tr.command()
+        assert np.isfinite(cmd.r).all()
+        assert np.isfinite(cmd.r_v).all()
+        assert np.linalg.norm(cmd.c) <= lim.correction_max_m + 1e-9
+        assert np.linalg.norm(cmd.c - prev) <= lim.correction_speed_max_m_s * DT + 1e-9
+        assert np.linalg.norm(cmd.r_v) <= lim.speed_max_m_s + 1e-9
+        prev = cmd.c
+
+
+def test_a_model_at_another_rate_is_refused() -> None:
+    c = load_tracker_config().model_copy(update={"rate_hz": 50.0})
+    with pytest.raises(ValueError, match=r"0\.05 s step"):
+        Tracker(LINE, paper(), c, model=model())  # type: ignore[arg-type]
+
+
+def test_a_law_with_a_predictor_needs_exactly_one_source() -> None:
+    with pytest.raises(ValueError, match="exactly one"):
+        Tracker(LINE, paper(), cfg())
+
+
+def test_relearning_off_the_loop_is_the_same_code() -> None:
+    """Flight's pattern: the monitor asks, a worker thread relearns, the loop keeps stepping with
+    the old model and swaps the new one in when it is ready."""
+    c = load_tracker_config()
+    tr = Tracker(LINE, paper(), c, model=model())  # type: ignore[arg-type]
+    fly_line(tr, c.support_k + 2)
+    pending = None
+    with ThreadPoolExecutor(max_workers=1) as pool:
+        for k in range(c.support_k + 2, c.support_k + 60):
+            side = 0.3 if k % 7 == 0 else 0.03  # jolts that invalidate the model now and then
+            due = tr.observe(k * DT, LINE.position(k * DT) + [0, side, 0], [1.0, 0, 0])
+            if pending is not None and pending.done():
+                tr.install(pending.result())
+                pending = None
+            if due and pending is None:
+                assert tr.meta_model is not None
+                pending = pool.submit(relearn, tr.meta_model, tr.relearn_job())
+            cmd = tr.command()  # never waits for the worker
+            assert np.isfinite(cmd.r).all()
+            time.sleep(0.01)  # the rest of the setpoint period (shortened)
+    assert tr.relearns >= 2
