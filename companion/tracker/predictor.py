@@ -7,16 +7,22 @@ evaluator's oracle (companion.evaluation.oracle) is the simulator itself, cloned
 
 from __future__ import annotations
 
+import warnings
 from dataclasses import dataclass
 from typing import Protocol
 
 import numpy as np
 import numpy.typing as npt
 
+from companion.learning.features import StepInputs
 from companion.learning.model import Model
 from companion.learning.rollout import rollout
 
 Array = npt.NDArray[np.float64]
+# An adapted model may be finite yet huge off its data; the Tracker's guard catches the
+# overflowing prediction and falls back, so the overflow need not warn in the control loop
+# (an np.errstate block would cost more than the prediction's arithmetic).
+warnings.filterwarnings("ignore", category=RuntimeWarning, module=r"companion\.learning\.network")
 
 
 @dataclass(frozen=True)
@@ -44,14 +50,17 @@ class ModelPredictor:
     model: Model
 
     def rollout(self, now: Now, sp: Array, sp_v: Array, ref_a: Array) -> Array:
-        m = sp.shape[0]
+        m, horizon = sp.shape[:2]
+        if m == 1 and horizon == 1:  # the paper's one-step predictions: the control loop's path
+            fs = self.model.features
+            x = fs.x(StepInputs(now.p[None], now.v[None], now.a[None], sp[:, 0], sp_v[:, 0],
+                                now.prev_sp[None], now.prev_sp_v[None], ref_a[:, 0]))
+            p1, _ = fs.next_state(now.p[None], now.v[None], self.model.predict(x), self.model.dt)
+            return p1[:, None, :]
 
-        def rows(x: Array) -> Array:  # a view, not broadcast_to: this runs every control step
-            return x[None, :] if m == 1 else np.repeat(x[None, :], m, axis=0)
+        def rows(x: Array) -> Array:
+            return np.repeat(x[None, :], m, axis=0)
 
-        # an adapted model may be finite yet huge off its data: the Tracker's guard catches the
-        # overflowing prediction, so it need not warn here
-        with np.errstate(over="ignore", invalid="ignore"):
-            p, _ = rollout(self.model, rows(now.p), rows(now.v), rows(now.a), rows(now.prev_sp),
-                           rows(now.prev_sp_v), sp, sp_v, ref_a)
+        p, _ = rollout(self.model, rows(now.p), rows(now.v), rows(now.a), rows(now.prev_sp),
+                       rows(now.prev_sp_v), sp, sp_v, ref_a)
         return p

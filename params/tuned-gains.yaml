@@ -1,0 +1,25 @@
+# Gains chosen by `companion tune` on the tuning set (training missions and faults only;
+# no test scenario is flown). Each (FC profile, variant) flew every grid point on every
+# tuning flight; the lowest mean average path deviation won. Regenerate, do not edit.
+provenance:
+  tuning_set: params/eval/tuning.yaml
+  flights: 8
+  grid_points: 48
+  date: '2026-12-15'
+gains:
+  pd:
+    paper: {kp: 0.5, ki: 0.1, kd: 0.5}   # 12.15 cm on the tuning set (defaults 12.48)
+    no_predictor: {kp: 1.0, ki: 0.1, kd: 0.5}   # 4.63 cm on the tuning set (defaults 4.63)
+    no_meta: {kp: 0.5, ki: 0.1, kd: 0.5}   # 6.07 cm on the tuning set (defaults 7.46)
+    no_relearn: {kp: 0.5, ki: 0.1, kd: 0.0}   # 7.93 cm on the tuning set (defaults 8.56)
+    oracle_paper: {kp: 2.0, ki: 0.1, kd: 0.5}   # 4.03 cm on the tuning set (defaults 4.19)
+    oracle_best: {kp: 0.5, ki: 0.1, kd: 0.0}   # 0.82 cm on the tuning set (defaults 0.82)
+    best: {kp: 2.0, ki: 0.1, kd: 0.5}   # 1.30 cm on the tuning set (defaults 1.36)
+  px4:
+    paper: {kp: 2.0, ki: 0.1, kd: 0.0}   # 10.76 cm on the tuning set (defaults 12.02)
+    no_predictor: {kp: 3.0, ki: 0.1, kd: 0.5}   # 7.61 cm on the tuning set (defaults 11.13)
+    no_meta: {kp: 2.0, ki: 0.1, kd: 0.5}   # 11.26 cm on the tuning set (defaults 12.04)
+    no_relearn: {kp: 2.0, ki: 0.1, kd: 0.0}   # 11.95 cm on the tuning set (defaults 13.45)
+    oracle_paper: {kp: 3.0, ki: 0.5, kd: 0.5}   # 6.62 cm on the tuning set (defaults 10.38)
+    oracle_best: {kp: 0.5, ki: 0.5, kd: 0.0}   # 2.65 cm on the tuning set (defaults 3.07)
+    best: {kp: 3.0, ki: 1.0, kd: 0.25}   # 3.13 cm on the tuning set (defaults 4.67)
