@@ -40,6 +40,8 @@ class Monitor(_Strict):
 class Lookahead(_Strict):
     horizon: PositiveInt  # steps the model's forecast reaches
     step_gain: float = Field(gt=0.0, le=1.0)  # share of the predicted error corrected per step
+    before_k: Literal["rule", "prior"] = "rule"  # before K samples: the non-learned rule, or the
+                                                  # look-ahead through the unadapted meta-model
 
 
 Law = Literal["none", "observed", "paper", "lookahead"]

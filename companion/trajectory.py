@@ -14,6 +14,8 @@ from functools import cached_property
 import numpy as np
 import numpy.typing as npt
 
+from companion import closest_kernel
+
 Array = npt.NDArray[np.float64]
 # Spacing of the table the closest-point search scans before refining on the polynomial (s):
 # 10 ms at 2 m/s is 2 cm, well inside the basin of the Newton refinement.
@@ -104,65 +106,11 @@ class Trajectory:
         kept inside the neighbouring table cells, so the result is the exact local minimum.
         """
         qa = np.asarray(q, dtype=float)
-        if qa.shape == (3,) and isinstance(t_hint, float | int) and window_s is not None:
-            t1, p1 = self._closest1(qa, float(t_hint), window_s)
-            return np.asarray(t1), p1
         shape = qa.shape[:-1]
-        qf = qa.reshape(-1, 3)
         ts, ps = self._table
-        n = len(ts)
-        if t_hint is None or window_s is None:
-            d2 = ((ps[None, :, :] - qf[:, None, :]) ** 2).sum(axis=-1)  # (M, n)
-            i = np.argmin(d2, axis=1)
-        else:
-            hint = np.broadcast_to(np.asarray(t_hint, dtype=float), shape).reshape(-1)
-            lo = np.searchsorted(ts, hint - window_s)
-            hi = np.searchsorted(ts, hint + window_s, side="right")
-            i = np.empty(len(qf), dtype=np.intp)
-            for m in range(len(qf)):  # a few points per control step: slices beat a gather
-                first, last = min(int(lo[m]), n - 1), max(int(hi[m]), int(lo[m]) + 1)
-                i[m] = first + int(np.argmin(((ps[first:last] - qf[m]) ** 2).sum(axis=1)))
-        t_lo, t_hi = ts[np.maximum(i - 1, 0)], ts[np.minimum(i + 1, n - 1)]
-        t = ts[i].copy()
-        for _ in range(2):  # quadratic convergence from a 10 ms table: 1e-9 m
-            p, v, a = self.sample(t)
-            e = p - qf
-            g = (e * v).sum(axis=-1)
-            h = (v * v).sum(axis=-1) + (e * a).sum(axis=-1)
-            step = np.where(h > 1e-12, g / np.where(h > 1e-12, h, 1.0), 0.0)
-            t = np.minimum(np.maximum(t - step, t_lo), t_hi)
-        p = self.position(t)
-        # Newton may stop on a worse point where the path turns sharply: keep the table's then
-        better = ((p - qf) ** 2).sum(axis=-1) <= ((ps[i] - qf) ** 2).sum(axis=-1)
-        t = np.where(better, t, ts[i])
-        p = np.where(better[:, None], p, ps[i])
+        hint = None if t_hint is None or window_s is None else np.asarray(t_hint, dtype=float)
+        t, p = closest_kernel.closest(qa, hint, window_s, ts, ps, self.knots, self._pva_coeffs)
         return t.reshape(shape), p.reshape((*shape, 3))
-
-    def _closest1(self, q: Array, t_hint: float, window_s: float) -> tuple[float, Array]:
-        """closest() for one point and a window: the same search, in scalars."""
-        ts, ps = self._table
-        n = len(ts)
-        a = min(int(np.searchsorted(ts, t_hint - window_s)), n - 1)
-        b = max(int(np.searchsorted(ts, t_hint + window_s, side="right")), a + 1)
-        # coarse to fine: every 5th table point, then the cells around the best one
-        coarse = ps[a:b:5] - q
-        j = a + 5 * int(np.argmin((coarse * coarse).sum(axis=1)))
-        lo, hi = max(a, j - 5), min(b, j + 6)
-        diff = ps[lo:hi] - q
-        i = lo + int(np.argmin((diff * diff).sum(axis=1)))
-        t_lo, t_hi = float(ts[max(i - 1, 0)]), float(ts[min(i + 1, n - 1)])
-        t = float(ts[i])
-        for _ in range(2):  # as in the vector search (slow starts from rest need the second)
-            pva = self._pva1(t)
-            e = pva[:3] - q
-            h = float(pva[3:6] @ pva[3:6] + e @ pva[6:])
-            if h > 1e-12:
-                t = min(max(t - float(e @ pva[3:6]) / h, t_lo), t_hi)
-        p = self._pva1(t)[:3]
-        if float(((p - q) ** 2).sum()) > float(((ps[i] - q) ** 2).sum()):
-            return float(ts[i]), ps[i].copy()
-        return t, p
-
 
 
 def through(waypoints: npt.ArrayLike, *, speeds: Sequence[float] | float | None = None,

@@ -33,5 +33,6 @@ methods:
     lookahead:
       horizon: 8               # steps (0.4 s at 20 Hz): the PD profile has answered a change by then
       step_gain: 0.4           # share of the forecast error corrected per step
-    profiles:
-      px4: {lookahead: {horizon: 16, step_gain: 0.4}}   # the cascade answers slower: 0.8 s
+      before_k: prior          # before K samples: the look-ahead through the unadapted meta-model
+    profiles:                  # the cascade answers slower (0.8 s), and on it the non-learned rule
+      px4: {lookahead: {horizon: 16, step_gain: 0.4, before_k: rule}}   # did better before K

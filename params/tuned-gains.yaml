@@ -5,7 +5,6 @@ provenance:
   tuning_set: params/eval/tuning.yaml
   flights: 8
   grid_points: 48
-  date: '2026-12-15'
 gains:
   pd:
     paper: {kp: 0.5, ki: 0.1, kd: 0.5}   # 12.15 cm on the tuning set (defaults 12.48)
@@ -14,7 +13,7 @@ gains:
     no_relearn: {kp: 0.5, ki: 0.1, kd: 0.0}   # 7.93 cm on the tuning set (defaults 8.56)
     oracle_paper: {kp: 2.0, ki: 0.1, kd: 0.5}   # 4.03 cm on the tuning set (defaults 4.19)
     oracle_best: {kp: 0.5, ki: 0.1, kd: 0.0}   # 0.82 cm on the tuning set (defaults 0.82)
-    best: {kp: 2.0, ki: 0.1, kd: 0.5}   # 1.30 cm on the tuning set (defaults 1.36)
+    best: {kp: 0.5, ki: 0.1, kd: 0.0}   # 1.24 cm on the tuning set (defaults 1.24), tuned 2026-12-15
   px4:
     paper: {kp: 2.0, ki: 0.1, kd: 0.0}   # 10.76 cm on the tuning set (defaults 12.02)
     no_predictor: {kp: 3.0, ki: 0.1, kd: 0.5}   # 7.61 cm on the tuning set (defaults 11.13)

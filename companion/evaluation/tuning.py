@@ -16,7 +16,7 @@ from pathlib import Path
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field
 
-from companion.config import Gains, TrackerConfig, load_tracker_config
+from companion.config import Gains, TrackerConfig, load_tracker_config, load_tuned_gains
 from companion.evaluation.metrics import path_deviation
 from companion.evaluation.runs import Flight, fly_variants
 from companion.evaluation.variants import Models, Variant, load_variants, variant_method
@@ -142,6 +142,20 @@ def tune(fcs: list[str], variants: list[str], *, tuning_path: str | None = None,
 
 def write_tuned(results: list[TuneResult], path: Path, ts_path: str, n_flights: int,
                 n_grid: int) -> None:
+    """Write the tuned gains, keeping the entries of (profile, variant) pairs not re-tuned."""
+    kept: dict[tuple[str, str], tuple[Gains, str]] = {}
+    if path.exists():
+        old = load_tuned_gains(path)
+        text = path.read_text().splitlines()
+        for fc, table in old.items():
+            for variant, g in table.items():
+                note = next((ln.split("#", 1)[1].strip() for ln in text
+                             if ln.strip().startswith(f"{variant}:") and "#" in ln
+                             and _section_of(text, ln) == fc), "")
+                kept[(fc, variant)] = (g, note)
+    for r in results:
+        kept[(r.fc, r.variant)] = (r.gains, f"{r.score_cm:.2f} cm on the tuning set (defaults "
+                                            f"{r.default_cm:.2f}), tuned {datetime.date.today()}")
     lines = [
         "# Gains chosen by `companion tune` on the tuning set (training missions and faults only;",
         "# no test scenario is flown). Each (FC profile, variant) flew every grid point on every",
@@ -150,12 +164,22 @@ def write_tuned(results: list[TuneResult], path: Path, ts_path: str, n_flights: 
         f"  tuning_set: {ts_path}",
         f"  flights: {n_flights}",
         f"  grid_points: {n_grid}",
-        f"  date: '{datetime.date.today().isoformat()}'",
         "gains:",
     ]
-    for fc in sorted({r.fc for r in results}):
+    for fc in sorted({fc for fc, _ in kept}):
         lines.append(f"  {fc}:")
-        for r in (r for r in results if r.fc == fc):
-            lines.append(f"    {r.variant}: {{kp: {r.gains.kp}, ki: {r.gains.ki}, kd: {r.gains.kd}}}"
-                         f"   # {r.score_cm:.2f} cm on the tuning set (defaults {r.default_cm:.2f})")
+        for (f, variant), (g, note) in kept.items():
+            if f == fc:
+                lines.append(f"    {variant}: {{kp: {g.kp}, ki: {g.ki}, kd: {g.kd}}}   # {note}")
     path.write_text("\n".join(lines) + "\n")
+
+
+def _section_of(text: list[str], line: str) -> str:
+    """The FC profile heading (`  pd:`) above `line` in the tuned-gains file."""
+    section = ""
+    for ln in text:
+        if ln.startswith("  ") and not ln.startswith("    ") and ln.rstrip().endswith(":"):
+            section = ln.strip()[:-1]
+        if ln == line:
+            return section
+    return section

@@ -8,9 +8,17 @@ import numpy as np
 import numpy.typing as npt
 from sklearn.cluster import KMeans
 from sklearn.exceptions import ConvergenceWarning
-from threadpoolctl import threadpool_limits
+from threadpoolctl import ThreadpoolController
 
 Array = npt.NDArray[np.float64]
+_CONTROLLER: ThreadpoolController | None = None  # scanning the loaded libraries costs 1 ms: once
+
+
+def _controller() -> ThreadpoolController:
+    global _CONTROLLER  # noqa: PLW0603 - one per process, made on the first relearn
+    if _CONTROLLER is None:
+        _CONTROLLER = ThreadpoolController()
+    return _CONTROLLER
 
 
 def prune(x: Array, k: int, *, seed: int = 0, window: int | None = None,
@@ -27,7 +35,7 @@ def prune(x: Array, k: int, *, seed: int = 0, window: int | None = None,
         return np.arange(start, n)
     # One thread: sklearn's OpenMP pool and numpy's BLAS pool spin against each other on two
     # cores (p99 over 100 ms measured), and this runs beside the control loop in flight.
-    with threadpool_limits(limits=1), warnings.catch_warnings():
+    with _controller().limit(limits=1), warnings.catch_warnings():
         warnings.simplefilter("ignore", ConvergenceWarning)  # duplicates (hover): fewer clusters
         # Lloyd's algorithm from K random samples (Forgy), 20 rounds: 0.5 % above the inertia of
         # k-means++ with 30 rounds on 2,000 samples, at under half the cost

@@ -83,6 +83,11 @@ class Tracker:
         self.dt = cfg.dt
         self.meta_model = model if method.uses_predictor else None
         self.predictor: Predictor | None = predictor if method.uses_predictor else None
+        self.adapted = False  # the first in-flight adaptation has happened
+        la = method.lookahead
+        if self.meta_model is not None and la is not None and la.before_k == "prior":
+            # the meta-learned prior predicts before K samples exist (it is a model too)
+            self.predictor = ModelPredictor(self.meta_model)
         self.axes = np.array([0, 1, 2] if correct_z else [0, 1])
         self._mask = np.zeros(3)
         self._mask[self.axes] = 1.0
@@ -149,10 +154,11 @@ class Tracker:
         self._d_prev, self._d = self._d, nearest - p
         if self.correcting:
             self._integrate(self._d)
-        if self.meta_model is not None and self.predictor is None and self.history is not None \
+        if self.meta_model is not None and not self.adapted and self.history is not None \
                 and len(self.history) >= self.cfg.support_k:
             x, y, steps = self.history.first(self.cfg.support_k)
             self.predictor = ModelPredictor(self.meta_model.adapt(x, y))
+            self.adapted = True
             self.training_steps = steps
         elif (self._valid is False and self.method.monitor is not None
               and self.method.monitor.relearn and self.meta_model is not None):
