@@ -109,6 +109,7 @@ class Tracker:
         self._c = np.zeros(3)
         self._sent: _Sent | None = None
         self._validation = NAN3
+        self._model_broke = False  # the last command's model gave a NaN or absurd prediction
         self._valid: bool | None = None
         self._due = False
         self._state_ok = False
@@ -140,7 +141,9 @@ class Tracker:
         a = (v - self._v_prev) / self.dt if self._v_prev is not None else np.zeros(3)
         if self._sent is not None:
             self._record(p, v)
-            if not np.isnan(self._validation).any() and self.method.monitor is not None:
+            if self._model_broke and self.method.monitor is not None:
+                self._valid = False  # a NaN or absurd prediction is a wrong one: relearn
+            elif not np.isnan(self._validation).any() and self.method.monitor is not None:
                 miss = np.abs(self._validation - p)  # max first: a wild model's square overflows
                 delta = self.method.monitor.delta_m
                 self._valid = bool(miss.max() <= delta and miss @ miss <= delta * delta)
@@ -230,10 +233,12 @@ class Tracker:
             r_v = (r - self._sent.sp) / self.dt
         r_v = clamp_norm(r_v, lim.speed_max_m_s)
         validation = NAN3
+        self._model_broke = fallback
         if self.predictor is not None and self._state_ok and law != "none":
             validation = self._predict(now, r, r_v, ad_)
             if not np.isfinite(validation).all():
                 validation = NAN3
+                self._model_broke = True
         self.fallbacks += fallback
         self._validation = validation
         self._c = c
