@@ -7,17 +7,17 @@ provenance:
   grid_points: 48
 gains:
   pd:
-    paper: {kp: 0.5, ki: 0.1, kd: 0.5}   # 12.15 cm on the tuning set (defaults 12.48)
+    paper: {kp: 0.5, ki: 0.1, kd: 0.0}   # 8.87 cm on the tuning set (defaults 12.78), tuned 2026-12-15
     no_predictor: {kp: 1.0, ki: 0.1, kd: 0.5}   # 4.63 cm on the tuning set (defaults 4.63)
-    no_meta: {kp: 0.5, ki: 0.1, kd: 0.5}   # 6.07 cm on the tuning set (defaults 7.46)
+    no_meta: {kp: 0.5, ki: 0.1, kd: 0.25}   # 6.09 cm on the tuning set (defaults 7.01), tuned 2026-12-15
     no_relearn: {kp: 0.5, ki: 0.1, kd: 0.0}   # 7.93 cm on the tuning set (defaults 8.56)
     oracle_paper: {kp: 2.0, ki: 0.1, kd: 0.5}   # 4.03 cm on the tuning set (defaults 4.19)
     oracle_best: {kp: 0.5, ki: 0.1, kd: 0.0}   # 0.82 cm on the tuning set (defaults 0.82)
     best: {kp: 0.5, ki: 0.1, kd: 0.0}   # 1.24 cm on the tuning set (defaults 1.24), tuned 2026-12-15
   px4:
-    paper: {kp: 2.0, ki: 0.1, kd: 0.0}   # 10.76 cm on the tuning set (defaults 12.02)
+    paper: {kp: 2.0, ki: 0.1, kd: 0.25}   # 10.81 cm on the tuning set (defaults 11.99), tuned 2026-12-15
     no_predictor: {kp: 3.0, ki: 0.1, kd: 0.5}   # 7.61 cm on the tuning set (defaults 11.13)
-    no_meta: {kp: 2.0, ki: 0.1, kd: 0.5}   # 11.26 cm on the tuning set (defaults 12.04)
+    no_meta: {kp: 2.0, ki: 0.1, kd: 0.5}   # 11.24 cm on the tuning set (defaults 12.05), tuned 2026-12-15
     no_relearn: {kp: 2.0, ki: 0.1, kd: 0.0}   # 11.95 cm on the tuning set (defaults 13.45)
     oracle_paper: {kp: 3.0, ki: 0.5, kd: 0.5}   # 6.62 cm on the tuning set (defaults 10.38)
     oracle_best: {kp: 0.5, ki: 0.5, kd: 0.0}   # 2.65 cm on the tuning set (defaults 3.07)
