@@ -67,6 +67,15 @@ def build_parser() -> argparse.ArgumentParser:
     u.add_argument("--workers", type=int, default=2)
     u.add_argument("--out", type=Path, help="default params/tuned-gains.yaml")
 
+    mi = sub.add_parser("mission", help="check, plot or describe mission files")
+    mi_sub = mi.add_subparsers(dest="mission_command", required=True)
+    mc = mi_sub.add_parser("check", help="validate a mission (YAML or QGroundControl .plan)")
+    mc.add_argument("file", type=Path)
+    mp = mi_sub.add_parser("plot", help="draw a mission's path, altitude and speed")
+    mp.add_argument("file", type=Path)
+    mp.add_argument("--out", type=Path, help="PNG to write (default: next to the mission)")
+    mi_sub.add_parser("schema", help="print the mission JSON Schema (for editor completion)")
+
     m = sub.add_parser("models", help="rebuild the shipped models (params/models.yaml)")
     m.add_argument("action", choices=["rebuild", "list"])
     m.add_argument("--only", help="comma-separated model names")
@@ -181,12 +190,35 @@ def _tune(args: argparse.Namespace) -> int:
     return 0
 
 
+def _mission(args: argparse.Namespace) -> int:
+    import json
+
+    from companion.mission import Mission
+    from companion.plan import load_any
+
+    if args.mission_command == "schema":
+        print(json.dumps(Mission.model_json_schema(), indent=2))
+        return 0
+    mission = load_any(args.file)
+    traj = mission.trajectory()
+    if args.mission_command == "check":
+        print(f"companion: {args.file}: mission {mission.name!r} is valid: {len(mission.segments)} "
+              f"segments, {traj.duration:.1f} s, end action {mission.end_action}")
+        return 0
+    from companion.evaluation.plots import write_mission_figure
+
+    out = args.out or args.file.with_suffix(".png")
+    write_mission_figure(mission, out)
+    print(f"companion: wrote {out}")
+    return 0
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     logging.basicConfig(level=args.log_level, stream=sys.stderr,
                         format="%(asctime)s %(levelname)s %(name)s: %(message)s")
     handlers = {"dataset": _dataset, "train": _train, "predict-report": _report, "models": _models,
-                "eval": _eval, "tune": _tune}
+                "eval": _eval, "tune": _tune, "mission": _mission}
     try:
         return handlers[args.command](args)
     except ModuleNotFoundError as exc:

@@ -6,7 +6,10 @@ from __future__ import annotations
 from collections.abc import Sequence
 from pathlib import Path
 
+import numpy as np
+
 from companion.evaluation.evaluate import Trace
+from companion.mission import Mission
 
 PATH_VARIANTS = ("baseline", "paper", "best")
 COLOURS = {"baseline": "tab:red", "paper": "tab:orange", "best": "tab:green",
@@ -67,3 +70,35 @@ def write_figures(traces: Sequence[Trace], directory: Path) -> list[Path]:
     return written
 
 
+
+
+def write_mission_figure(mission: Mission, out: Path) -> Path:
+    """The mission's desired path from above and its altitude over time, with obstacles."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    from matplotlib.patches import Circle
+
+    traj = mission.trajectory()
+    t = np.linspace(0.0, traj.duration, 600)
+    p, v, _ = traj.sample(t)
+    fig, (top, side) = plt.subplots(1, 2, figsize=(12, 4.5), gridspec_kw={"width_ratios": [1.4, 1]})
+    top.plot(p[:, 0], p[:, 1], "k-", lw=1.5, label="desired path")
+    top.plot(*traj.position(traj.knots)[:, :2].T, "ko", ms=4, label="waypoints")
+    for centre, radius in mission.obstacles_ned():
+        top.add_patch(Circle((centre[0], centre[1]), radius, color="red", alpha=0.25))
+    top.set_xlabel("north (m)")
+    top.set_ylabel("east (m)")
+    top.set_aspect("equal", adjustable="datalim")
+    top.legend(fontsize=8)
+    top.set_title(f"{mission.name}: {traj.duration:.1f} s, end action {mission.end_action}")
+    side.plot(t, -p[:, 2], label="altitude (m)")
+    side.plot(t, np.linalg.norm(v, axis=1), label="speed (m/s)")
+    side.set_xlabel("t (s)")
+    side.legend(fontsize=8)
+    fig.tight_layout()
+    out.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(out, dpi=110)
+    plt.close(fig)
+    return out
