@@ -76,6 +76,30 @@ def build_parser() -> argparse.ArgumentParser:
     mp.add_argument("--out", type=Path, help="PNG to write (default: next to the mission)")
     mi_sub.add_parser("schema", help="print the mission JSON Schema (for editor completion)")
 
+    f = sub.add_parser("fly", help="fly a mission on a PX4-compatible flight controller")
+    f.add_argument("mission", type=Path, help="a mission (YAML or QGroundControl .plan)")
+    f.add_argument("--url", default="udpin://0.0.0.0:14540", help="MAVSDK connection URL")
+    f.add_argument("--method", default="best", choices=["none", "paper", "best"])
+    f.add_argument("--model", type=Path, help="model artifact (default: the shipped one)")
+    f.add_argument("--fc-profile", default="px4", choices=["px4", "pd"],
+                   help="which tuned gains: px4 for PX4 and its SITL, pd for the paper-like one")
+    f.add_argument("--log", type=Path, default=Path("logs"), help="flight log directory")
+    f.add_argument("--vehicle", default="vehicle", help="vehicle name for the log")
+    f.add_argument("--fault", default="none", help="fault label for the log's name")
+    f.add_argument("--time-scale", type=float, default=1.0,
+                   help="simulated seconds per wall second (the SITL's --speed); 1 for real")
+    f.add_argument("--allow-uncorrected", action="store_true",
+                   help="fly without correction if the model cannot be loaded")
+
+    dm = sub.add_parser("demo", help="the main job: the bundled SITL under F1*, the paper's "
+                        "mission flown uncorrected, with the paper's method and with best")
+    dm.add_argument("--out", type=Path, default=Path("out/demo"))
+    dm.add_argument("--speed", type=float, default=3.0, help="SITL speed factor")
+
+    rp = sub.add_parser("report", help="a summary and the paper's kind of figures from a flight log")
+    rp.add_argument("log", type=Path)
+    rp.add_argument("--out", type=Path, help="PNG (default: next to the log)")
+
     m = sub.add_parser("models", help="rebuild the shipped models (params/models.yaml)")
     m.add_argument("action", choices=["rebuild", "list"])
     m.add_argument("--only", help="comma-separated model names")
@@ -213,12 +237,48 @@ def _mission(args: argparse.Namespace) -> int:
     return 0
 
 
+def _fly(args: argparse.Namespace) -> int:
+    import asyncio
+
+    from companion.flight.fly import FlightConfig, fly
+    from companion.plan import load_any
+
+    mission = load_any(args.mission)  # an invalid mission is refused before anything connects
+    cfg = FlightConfig(url=args.url, mission=mission, method=args.method, model=args.model,
+                       fc_profile=args.fc_profile, log_dir=args.log, vehicle=args.vehicle,
+                       fault=args.fault, time_scale=args.time_scale,
+                       allow_uncorrected=args.allow_uncorrected)
+    r = asyncio.run(fly(cfg, progress=lambda s: print(f"companion: {s}", flush=True)))
+    print(f"companion: {mission.name} with {r.method}: average deviation {r.avg_dev_cm:.2f} cm, "
+          f"max {r.max_dev_cm:.2f} cm, tracking error {r.track_err_cm:.2f} cm, {r.relearns} "
+          f"relearns, setpoint period jitter p99 {r.period_jitter_ms_p99:.2f} ms; log {r.log}")
+    return 0
+
+
+def _demo(args: argparse.Namespace) -> int:
+    from companion.flight.demo import demo
+
+    demo(args.out, speed=args.speed)
+    return 0
+
+
+def _flight_report(args: argparse.Namespace) -> int:
+    from companion.flight.report import summary, write_report
+
+    out = write_report(args.log, args.out or args.log.with_suffix(".png"))
+    for k, v in summary(args.log).items():
+        print(f"{k:>14}: {v:.3f}")
+    print(f"companion: wrote {out}")
+    return 0
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     logging.basicConfig(level=args.log_level, stream=sys.stderr,
                         format="%(asctime)s %(levelname)s %(name)s: %(message)s")
     handlers = {"dataset": _dataset, "train": _train, "predict-report": _report, "models": _models,
-                "eval": _eval, "tune": _tune, "mission": _mission}
+                "eval": _eval, "tune": _tune, "mission": _mission, "fly": _fly, "demo": _demo,
+                "report": _flight_report}
     try:
         return handlers[args.command](args)
     except ModuleNotFoundError as exc:
@@ -227,7 +287,7 @@ def main(argv: Sequence[str] | None = None) -> int:
                   file=sys.stderr)
             return 2
         raise
-    except (FileError, ValueError, FileNotFoundError) as exc:
+    except (FileError, ValueError, FileNotFoundError, RuntimeError) as exc:  # incl. FlightError
         print(f"companion: {exc}", file=sys.stderr)
         return 2
 

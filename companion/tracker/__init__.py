@@ -1,7 +1,8 @@
 """The Tracker (paper IV-C): reference correction, runtime monitor, relearning. Pure code."""
 
 from companion.tracker.predictor import ModelPredictor, Now, Predictor
-from companion.tracker.relearn import RelearnJob, relearn
+from companion.tracker.relearn import Relearned, RelearnJob, relearn
 from companion.tracker.tracker import Command, Tracker
 
-__all__ = ["Command", "ModelPredictor", "Now", "Predictor", "RelearnJob", "Tracker", "relearn"]
+__all__ = ["Command", "ModelPredictor", "Now", "Predictor", "RelearnJob", "Relearned", "Tracker",
+           "relearn"]

@@ -1,0 +1,1 @@
+"""The flight process: the FC link (MAVSDK), the control loop and its watchdog, flight logs."""

@@ -1,0 +1,98 @@
+"""Flight logs: one CSV row per control step, with a commented header of what was flown.
+
+File name: `<vehicle>_<mission>_<method>_<fault>.csv`. Header lines start with `# key: value`
+(vehicle, mission, method, fault, model, fc_profile, rate_hz, started). Columns (SI, NED):
+
+  t            s, mission time of step k (the trajectory's clock)
+  wall_s       s, monotonic wall time since the log opened
+  p_x..p_z     m, position p(k);   v_x..v_z  m/s, velocity v(k)
+  pd_x..pd_z   m, desired p_d(k+1); vd_x..vd_z m/s
+  r_x..r_z     m, position setpoint sent r(k+1); rv_x..rv_z m/s, velocity setpoint r_v(k+1)
+  pred_x..     m, prediction p~(k+1) (empty without a predictor)
+  val_x..      m, validation prediction p~_r(k+1)
+  d_x..d_z     m, observed deviation d(k) (closest point minus p(k))
+  valid        1/0/empty: s(k), the last validation prediction within delta
+  relearn      1 when a relearned model was installed at this step
+  fallback     1 when the guard dropped the predicted correction
+  phase        collecting, correcting or uncorrected
+  step_ms      the Tracker's compute for this step
+  late_ms      how late the step started against its deadline
+"""
+
+from __future__ import annotations
+
+import csv
+import datetime
+import math
+import time
+from pathlib import Path
+from typing import IO
+
+import numpy as np
+import numpy.typing as npt
+
+from companion.tracker import Command
+
+Array = npt.NDArray[np.float64]
+VECTORS = ("p", "v", "pd", "vd", "r", "rv", "pred", "val", "d")
+COLUMNS = ["t", "wall_s", *[f"{n}_{a}" for n in VECTORS for a in "xyz"], "valid", "relearn",
+           "fallback", "phase", "step_ms", "late_ms"]
+
+
+def log_name(vehicle: str, mission: str, method: str, fault: str) -> str:
+    safe = ["".join(ch if ch.isalnum() or ch in "-." else "-" for ch in s)
+            for s in (vehicle, mission, method, fault or "none")]
+    return "_".join(safe) + ".csv"
+
+
+class FlightLog:
+    def __init__(self, path: Path, meta: dict[str, str]) -> None:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        self.path = path
+        self._file: IO[str] = path.open("w", newline="")
+        for k, v in {**meta, "started": datetime.datetime.now(datetime.UTC).isoformat()}.items():
+            self._file.write(f"# {k}: {v}\n")
+        self._writer = csv.writer(self._file)
+        self._writer.writerow(COLUMNS)
+        self._t0 = time.monotonic()
+        self.rows = 0
+
+    def step(self, cmd: Command, p: Array, v: Array, *, relearned: bool, step_ms: float,
+             late_ms: float) -> None:
+        def vec(a: Array) -> list[str]:
+            return ["" if not math.isfinite(x) else f"{x:.5f}" for x in a]
+
+        self._writer.writerow([
+            f"{cmd.t:.4f}", f"{time.monotonic() - self._t0:.4f}", *vec(p), *vec(v),
+            *vec(cmd.p_d), *vec(cmd.v_d), *vec(cmd.r), *vec(cmd.r_v), *vec(cmd.prediction),
+            *vec(cmd.validation), *vec(cmd.d), "" if cmd.valid is None else int(cmd.valid),
+            int(relearned), int(cmd.fallback), cmd.phase, f"{step_ms:.3f}", f"{late_ms:.3f}"])
+        self.rows += 1
+
+    def close(self) -> None:
+        self._file.close()
+
+
+def read_log(path: Path) -> tuple[dict[str, str], dict[str, np.ndarray]]:
+    """Header and columns (floats; NaN where empty; phase as strings)."""
+    meta: dict[str, str] = {}
+    with path.open() as f:
+        lines = f.read().splitlines()
+    body = []
+    for line in lines:
+        if line.startswith("# "):
+            k, _, v = line[2:].partition(": ")
+            meta[k] = v
+        else:
+            body.append(line)
+    rows = list(csv.reader(body))
+    if not rows or rows[0] != COLUMNS:
+        raise ValueError(f"{path}: not a companion flight log (unexpected columns)")
+    cols: dict[str, np.ndarray] = {}
+    for j, name in enumerate(COLUMNS):
+        values = [r[j] for r in rows[1:]]
+        if name == "phase":
+            cols[name] = np.array(values)
+        else:
+            cols[name] = np.array([float(x) if x != "" else np.nan for x in values])
+    return meta, cols

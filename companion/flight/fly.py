@@ -1,0 +1,232 @@
+"""One flight: connect, take off, go to the start, fly the mission with the Tracker, end action.
+
+During the mission three tasks run under one TaskGroup, beside the telemetry streams:
+  control   every setpoint period on a monotonic deadline: the latest telemetry, the Tracker's
+            step, the setpoint; relearning is handed to a worker thread and the new model
+            swapped in when ready, never delaying a setpoint
+  watchdog  MAVSDK keeps re-sending the last setpoint at 20 Hz, so if control stalls PX4's
+            offboard-loss failsafe never fires: after `watchdog_s` without a step, command Hold
+  link      no position telemetry for `link_timeout_s`: the flight controller is gone
+Both failures end the flight with a clear error (exit code non-zero in the CLI).
+"""
+
+from __future__ import annotations
+
+import asyncio
+import contextlib
+import logging
+import time
+from collections.abc import Callable
+from concurrent.futures import Future, ThreadPoolExecutor
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import numpy.typing as npt
+
+from companion.config import load_tracker_config, method_for
+from companion.evaluation.metrics import path_deviation, tracking_error
+from companion.flight.flightlog import FlightLog, log_name
+from companion.flight.link import FCLink, LinkError
+from companion.learning.model import Model, ModelError, load_model
+from companion.mission import Mission
+from companion.tracker import Relearned, Tracker, relearn
+from companion.trajectory import through
+
+Array = npt.NDArray[np.float64]
+log = logging.getLogger("companion.fly")
+METHODS = {"none": "none", "paper": "paper", "best": "best"}
+TRANSFER_SPEED_M_S = 0.5  # to the mission's start, uncorrected
+SETTLE_S = 1.0  # held at the start before, and at the goal after, the mission
+
+
+class FlightError(RuntimeError):
+    """The flight was refused or aborted; the message says why."""
+
+
+@dataclass(frozen=True)
+class FlightConfig:
+    url: str
+    mission: Mission
+    method: str = "best"  # none, paper or best
+    model: Path | None = None  # the meta-trained artifact (default: the shipped one for fc)
+    fc_profile: str = "px4"  # which tuned gains and look-ahead profile (px4 for a real PX4)
+    log_dir: Path = Path("logs")
+    vehicle: str = "vehicle"
+    fault: str = "none"  # a label for the log's name
+    time_scale: float = 1.0  # the SITL's speed factor: simulated seconds per wall second
+    watchdog_s: float = 0.5
+    link_timeout_s: float = 2.0
+    allow_uncorrected: bool = False  # fly method none when the model cannot be loaded
+
+
+@dataclass(frozen=True)
+class FlightResult:
+    log: Path
+    avg_dev_cm: float
+    max_dev_cm: float
+    track_err_cm: float
+    relearns: int
+    steps: int
+    period_jitter_ms_p99: float  # |actual setpoint period - nominal|, wall time
+    method: str
+
+
+def default_model(method: str, fc_profile: str) -> Path:
+    name = {"paper": f"paper-table1-{fc_profile}", "best": f"broad-state-{fc_profile}"}[method]
+    return Path(__file__).resolve().parents[2] / "params" / "models" / name
+
+
+def prepare(cfg: FlightConfig) -> tuple[Tracker, str]:
+    """The Tracker for this flight, or FlightError before anything flies."""
+    if cfg.method not in METHODS:
+        raise FlightError(f"unknown method {cfg.method!r} (none, paper, best)")
+    tcfg = load_tracker_config()
+    method_name = cfg.method
+    model: Model | None = None
+    if cfg.method != "none":
+        path = cfg.model or default_model(cfg.method, cfg.fc_profile)
+        try:
+            model = load_model(path, dt=tcfg.dt)
+        except ModelError as exc:
+            if not cfg.allow_uncorrected:
+                raise FlightError(f"refusing to take off: {exc} (--allow-uncorrected flies "
+                                  "without correction)") from None
+            log.warning("model unusable (%s): flying uncorrected as allowed", exc)
+            method_name = "none"
+    method = method_for(tcfg, METHODS[method_name], cfg.fc_profile)
+    tracker = Tracker(cfg.mission.trajectory(), method, tcfg,
+                      model=model if method.uses_predictor else None)
+    return tracker, method_name
+
+
+async def _stream(fc: FCLink, duration_s: float, dt: float, scale: float,
+                  setpoint: Callable[[float], tuple[Array, Array]]) -> None:
+    """Send setpoint(t) every dt (simulated) for duration_s, on a monotonic deadline."""
+    start = time.monotonic()
+    k = 0
+    while k * dt <= duration_s:
+        r, r_v = setpoint(k * dt)
+        await fc.send(r, r_v)
+        k += 1
+        await asyncio.sleep(max(0.0, start + k * dt / scale - time.monotonic()))
+
+
+async def fly(cfg: FlightConfig, progress: Callable[[str], None] | None = None) -> FlightResult:
+    say = progress or (lambda s: log.info("%s", s))
+    tracker, method_name = prepare(cfg)  # refuses a bad model before connecting
+    mission, traj, dt = cfg.mission, tracker.trajectory, tracker.dt
+    start = traj.position(0.0)
+    path = cfg.log_dir / log_name(cfg.vehicle, mission.name, method_name, cfg.fault)
+    async with FCLink(cfg.url, connect_timeout_s=30.0) as fc:
+        say(f"connected to {cfg.url}; arming and taking off to {mission.takeoff_altitude_m} m")
+        await fc.arm_and_take_off(mission.takeoff_altitude_m)
+        here = fc.cells.position.copy()
+        await fc.start_offboard(here, np.zeros(3))
+        distance = float(np.linalg.norm(start - here))
+        if distance > 0.05:
+            say(f"offboard; transfer {distance:.1f} m to the mission start")
+            leg = through(np.array([here, start]), speeds=TRANSFER_SPEED_M_S)
+            await _stream(fc, leg.duration, dt, cfg.time_scale,
+                          lambda t: (leg.position(t), leg.sample(t)[1]))
+        await _stream(fc, SETTLE_S, dt, cfg.time_scale, lambda t: (start, np.zeros(3)))
+        say(f"flying {mission.name} ({traj.duration:.1f} s) with method {method_name}")
+        flightlog = FlightLog(path, {"vehicle": cfg.vehicle, "mission": mission.name,
+                                     "method": method_name, "fault": cfg.fault,
+                                     "fc_profile": cfg.fc_profile, "rate_hz": f"{1 / dt:g}",
+                                     "time_scale": f"{cfg.time_scale:g}"})
+        try:
+            periods = await _mission(fc, tracker, flightlog, cfg, traj.duration + SETTLE_S)
+        finally:
+            flightlog.close()
+        say(f"mission done; end action {mission.end_action}")
+        if mission.end_action == "land":
+            await fc.land()
+        elif mission.end_action == "return":
+            await fc.return_to_launch()
+        else:
+            await fc.hold()
+    return _result(path, tracker, periods, method_name, cfg.time_scale)
+
+
+async def _mission(fc: FCLink, tracker: Tracker, flightlog: FlightLog, cfg: FlightConfig,
+                   duration_s: float) -> list[float]:
+    dt, scale = tracker.dt, cfg.time_scale
+    pool = ThreadPoolExecutor(max_workers=1, thread_name_prefix="relearn")
+    state = {"last_tick": time.monotonic()}
+    periods: list[float] = []
+
+    async def control() -> None:
+        pending: Future[Relearned] | None = None
+        t0 = time.monotonic()
+        last_send = None
+        k = 0
+        while k * dt <= duration_s:
+            deadline = t0 + k * dt / scale
+            late_ms = (time.monotonic() - deadline) * 1e3
+            state["last_tick"] = time.monotonic()
+            p, v = fc.cells.position.copy(), fc.cells.velocity.copy()
+            begin = time.perf_counter()
+            due = tracker.observe(k * dt, p, v)
+            relearned = False
+            if pending is not None and pending.done():
+                tracker.install(pending.result())
+                pending, relearned = None, True
+            if due and pending is None and tracker.meta_model is not None:
+                pending = pool.submit(relearn, tracker.meta_model, tracker.relearn_job())
+            cmd = tracker.command()
+            step_ms = (time.perf_counter() - begin) * 1e3
+            await fc.send(cmd.r, cmd.r_v)
+            now = time.monotonic()
+            if last_send is not None:
+                periods.append(now - last_send)
+            last_send = now
+            flightlog.step(cmd, p, v, relearned=relearned, step_ms=step_ms, late_ms=late_ms)
+            k += 1
+            await asyncio.sleep(max(0.0, t0 + k * dt / scale - time.monotonic()))
+        state["done"] = True
+
+    async def watchdog() -> None:
+        while "done" not in state:
+            stalled = time.monotonic() - state["last_tick"]
+            if stalled > cfg.watchdog_s:
+                with contextlib.suppress(LinkError):
+                    await fc.hold()
+                raise FlightError(f"control task stalled for {stalled:.2f} s: commanded Hold")
+            await asyncio.sleep(0.05)
+
+    async def link() -> None:
+        while "done" not in state:
+            silent = time.monotonic() - fc.cells.position_at
+            if silent > cfg.link_timeout_s:
+                raise FlightError(f"lost the flight controller: no telemetry for {silent:.1f} s")
+            await asyncio.sleep(0.1)
+
+    try:
+        async with asyncio.TaskGroup() as tg:
+            tg.create_task(control(), name="control")
+            tg.create_task(watchdog(), name="watchdog")
+            tg.create_task(link(), name="link")
+    except* FlightError as group:
+        raise group.exceptions[0] from None
+    finally:
+        pool.shutdown(wait=False, cancel_futures=True)
+    return periods
+
+
+def _result(path: Path, tracker: Tracker, periods: list[float], method: str,
+            scale: float) -> FlightResult:
+    from companion.flight.flightlog import read_log  # noqa: PLC0415 - small, only at the end
+
+    _, cols = read_log(path)
+    p = np.stack([cols["p_x"], cols["p_y"], cols["p_z"]], axis=1)
+    t = cols["t"]
+    traj = tracker.trajectory
+    ok = np.isfinite(p).all(axis=1)
+    dev = path_deviation(traj, p[ok])
+    track = tracking_error(traj, t[ok], p[ok])
+    nominal = tracker.dt / scale  # the wall-clock period
+    jitter = np.abs(np.array(periods) - nominal) if periods else np.zeros(1)
+    return FlightResult(path, 100 * float(dev.mean()), 100 * float(dev.max()),
+                        100 * float(track.mean()), int(np.nansum(cols["relearn"])), int(ok.sum()),
+                        1e3 * float(np.percentile(jitter, 99)), method)

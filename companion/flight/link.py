@@ -1,0 +1,200 @@
+"""The link to the flight controller over MAVSDK 4.x (`mavsdk.asyncio`), as an async context.
+
+Any PX4-compatible autopilot: a real one on the companion computer's serial or UDP link, or
+the bundled SITL. Telemetry arrives through one subscription task per stream into latest-value
+cells (MAVSDK queues every sample unboundedly; the cells keep only the newest, stamped with the
+monotonic clock). Requests go through a dedicated executor, so that a slow parameter or
+command call never queues behind (or in front of) a setpoint.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import contextlib
+import logging
+import math
+import time
+from concurrent.futures import ThreadPoolExecutor
+from dataclasses import dataclass, field
+from types import TracebackType
+from typing import Any
+
+import numpy as np
+import numpy.typing as npt
+from mavsdk import log_subscribe
+from mavsdk.asyncio import ComponentType, Configuration, Mavsdk
+from mavsdk.asyncio.plugins.action import ActionAsync
+from mavsdk.asyncio.plugins.offboard import OffboardAsync, PositionNedYaw, VelocityNedYaw
+from mavsdk.asyncio.plugins.telemetry import TelemetryAsync
+
+Array = npt.NDArray[np.float64]
+log = logging.getLogger("companion.link")
+
+
+class LinkError(RuntimeError):
+    """The flight controller could not be reached, refused a request, or went silent."""
+
+
+@dataclass
+class Cells:
+    """The newest value of each telemetry stream and when it arrived (time.monotonic, s)."""
+
+    position: Array = field(default_factory=lambda: np.full(3, np.nan))  # m, NED
+    velocity: Array = field(default_factory=lambda: np.full(3, np.nan))  # m/s, NED
+    position_at: float = -math.inf
+    armed: bool = False
+    in_air: bool = False
+    flight_mode: str = "UNKNOWN"
+    healthy: bool = False
+    samples: int = 0  # position-velocity samples received
+
+
+def _mavsdk_log(level: Any, message: str, file: str, line: int) -> bool:
+    log.debug("mavsdk: %s", message)
+    return True  # swallowed: MAVSDK prints to stdout in colour otherwise
+
+
+class FCLink:
+    """`async with FCLink(url) as fc:` connects (or raises LinkError) and streams telemetry."""
+
+    def __init__(self, url: str, *, connect_timeout_s: float = 30.0,
+                 telemetry_rate_hz: float = 50.0) -> None:
+        self.url = url
+        self.connect_timeout_s = connect_timeout_s
+        self.telemetry_rate_hz = telemetry_rate_hz
+        self.cells = Cells()
+        self._executor = ThreadPoolExecutor(max_workers=8, thread_name_prefix="fc-link")
+        self._tasks: list[asyncio.Task[None]] = []
+        self._mavsdk: Mavsdk | None = None
+        self.telemetry: TelemetryAsync | None = None
+        self.action: ActionAsync | None = None
+        self.offboard: OffboardAsync | None = None
+
+    async def __aenter__(self) -> FCLink:
+        loop = asyncio.get_running_loop()
+        loop.set_default_executor(self._executor)  # MAVSDK's requests run in the default one
+        log_subscribe(_mavsdk_log)
+        cfg = Configuration.create_with_component_type(ComponentType.COMPANION_COMPUTER)
+        self._mavsdk = Mavsdk(cfg)
+        await self._mavsdk.__aenter__()
+        try:
+            await self._mavsdk.add_any_connection(self.url)
+            system = await self._mavsdk.first_autopilot(timeout_s=self.connect_timeout_s)
+        except Exception as exc:
+            await self._close_mavsdk()
+            raise LinkError(f"cannot open {self.url}: {exc}") from None
+        if system is None:
+            await self._close_mavsdk()
+            raise LinkError(f"no autopilot heartbeat on {self.url} within "
+                            f"{self.connect_timeout_s:.0f} s")
+        self.telemetry, self.action = TelemetryAsync(system), ActionAsync(system)
+        self.offboard = OffboardAsync(system)
+        self._start_streams()
+        with contextlib.suppress(Exception):  # an autopilot may refuse: its default rate serves
+            await self.telemetry.set_rate_position_velocity_ned(self.telemetry_rate_hz)
+        return self
+
+    def _start_streams(self) -> None:
+        tel, c = self.telemetry, self.cells
+        assert tel is not None
+
+        async def position() -> None:
+            async for pv in tel.subscribe_position_velocity_ned():
+                p, v = pv.position, pv.velocity
+                c.position = np.array([p.north_m, p.east_m, p.down_m])
+                c.velocity = np.array([v.north_m_s, v.east_m_s, v.down_m_s])
+                c.position_at = time.monotonic()
+                c.samples += 1
+
+        async def armed() -> None:
+            async for a in tel.subscribe_armed():
+                c.armed = bool(a)
+
+        async def in_air() -> None:
+            async for a in tel.subscribe_in_air():
+                c.in_air = bool(a)
+
+        async def mode() -> None:
+            async for m in tel.subscribe_flight_mode():
+                c.flight_mode = getattr(m, "name", str(m))
+
+        async def health() -> None:
+            async for h in tel.subscribe_health_all_ok():
+                c.healthy = bool(h)
+
+        self._tasks = [asyncio.create_task(f(), name=f"telemetry-{f.__name__}")
+                       for f in (position, armed, in_air, mode, health)]
+
+    async def __aexit__(self, exc_type: type[BaseException] | None, exc: BaseException | None,
+                        tb: TracebackType | None) -> None:
+        for t in self._tasks:
+            t.cancel()
+        await asyncio.gather(*self._tasks, return_exceptions=True)
+        for plugin in (self.offboard, self.action, self.telemetry):  # offboard first
+            if plugin is not None:
+                with contextlib.suppress(Exception):
+                    plugin.destroy()
+        await self._close_mavsdk()
+        self._executor.shutdown(wait=False, cancel_futures=True)
+
+    async def _close_mavsdk(self) -> None:
+        if self._mavsdk is not None:
+            with contextlib.suppress(Exception):
+                await self._mavsdk.__aexit__(None, None, None)
+            self._mavsdk = None
+
+    # ------------------------------------------------------------------ requests
+    async def _request(self, what: str, call: Any, timeout_s: float = 10.0) -> Any:
+        try:
+            return await asyncio.wait_for(call, timeout_s)
+        except TimeoutError:
+            raise LinkError(f"{what}: no answer within {timeout_s:.0f} s") from None
+        except Exception as exc:  # MAVSDK raises <Plugin>Error with .result
+            result = getattr(exc, "result", None)
+            raise LinkError(f"{what} refused: {getattr(result, 'name', result) or exc}") from None
+
+    async def wait_until(self, what: str, predicate: Any, timeout_s: float) -> None:
+        deadline = time.monotonic() + timeout_s
+        while not predicate():
+            if time.monotonic() > deadline:
+                raise LinkError(f"timed out after {timeout_s:.0f} s waiting for {what}")
+            await asyncio.sleep(0.02)
+
+    async def arm_and_take_off(self, altitude_m: float, timeout_s: float = 60.0) -> None:
+        assert self.action is not None
+        await self.wait_until("a healthy autopilot (health_all_ok)", lambda: self.cells.healthy,
+                              timeout_s)
+        await self.wait_until("position telemetry", lambda: self.cells.samples > 0, timeout_s)
+        await self._request("set takeoff altitude", self.action.set_takeoff_altitude(altitude_m))
+        await self._request("arm", self.action.arm())
+        await self._request("takeoff", self.action.takeoff())
+        await self.wait_until(f"the take-off to {altitude_m:.1f} m",
+                              lambda: abs(-self.cells.position[2] - altitude_m) < 0.15,
+                              timeout_s)
+
+    async def start_offboard(self, r: Array, r_v: Array, yaw_deg: float = 0.0) -> None:
+        """The first setpoint, then offboard.start() at once (MAVSDK's 3 s window)."""
+        assert self.offboard is not None
+        await self.send(r, r_v, yaw_deg)
+        await self._request("offboard start", self.offboard.start())
+
+    async def send(self, r: Array, r_v: Array, yaw_deg: float = 0.0) -> None:
+        assert self.offboard is not None
+        await self.offboard.set_position_velocity_ned(
+            PositionNedYaw(float(r[0]), float(r[1]), float(r[2]), yaw_deg),
+            VelocityNedYaw(float(r_v[0]), float(r_v[1]), float(r_v[2]), yaw_deg))
+
+    async def hold(self) -> None:
+        """Leave offboard for Hold (MAVSDK: stop the stream, then DO_SET_MODE Hold)."""
+        assert self.offboard is not None
+        await self._request("offboard stop (hold)", self.offboard.stop())
+
+    async def land(self, timeout_s: float = 60.0) -> None:
+        assert self.action is not None
+        await self._request("land", self.action.land())
+        await self.wait_until("landing", lambda: not self.cells.in_air, timeout_s)
+
+    async def return_to_launch(self, timeout_s: float = 120.0) -> None:
+        assert self.action is not None
+        await self._request("return to launch", self.action.return_to_launch())
+        await self.wait_until("the return and landing", lambda: not self.cells.in_air, timeout_s)
