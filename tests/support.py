@@ -64,8 +64,8 @@ def _pump(proc: subprocess.Popen[str], sink: list[str], ready: threading.Event) 
 
 @contextmanager
 def sitl_process(*args: str, speed: float = 1.0, instance: int | None = None,
-                 ready_timeout: float = 120.0, extra_env: dict[str, str] | None = None
-                 ) -> Iterator[SitlProcess]:
+                 ready_timeout: float = 120.0, extra_env: dict[str, str] | None = None,
+                 check_exit: bool = True) -> Iterator[SitlProcess]:
     """Start `python -m sitl run` and wait until it listens; SIGTERM it afterwards (exit 0)."""
     i = next(_instances) if instance is None else instance
     cmd: Sequence[str] = [sys.executable, "-m", "sitl", "run", "--instance", str(i),
@@ -84,4 +84,5 @@ def sitl_process(*args: str, speed: float = 1.0, instance: int | None = None,
     finally:
         code = sp.stop()
         time.sleep(0.05)
-        assert code == 0, f"sitl exited with {code}:\n" + "\n".join(sp.output[-30:])
+        if check_exit:  # a test that kills the SITL on purpose says so
+            assert code == 0, f"sitl exited with {code}:\n" + "\n".join(sp.output[-30:])

@@ -56,7 +56,7 @@ class FlightConfig:
     fault: str = "none"  # a label for the log's name
     time_scale: float = 1.0  # the SITL's speed factor: simulated seconds per wall second
     watchdog_s: float = 0.5
-    link_timeout_s: float = 2.0
+    link_timeout_s: float = 1.5  # no position telemetry for this long (wall s): the FC is gone
     allow_uncorrected: bool = False  # fly method none when the model cannot be loaded
 
 
