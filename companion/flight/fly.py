@@ -37,7 +37,9 @@ Array = npt.NDArray[np.float64]
 log = logging.getLogger("companion.fly")
 METHODS = {"none": "none", "paper": "paper", "best": "best"}
 TRANSFER_SPEED_M_S = 0.5  # to the mission's start, uncorrected
-SETTLE_S = 1.0  # held at the start before, and at the goal after, the mission
+SETTLE_S = 1.0  # held at the goal after the mission
+SETTLED_M, SETTLED_M_S = 0.03, 0.05  # at the start: within 3 cm and 5 cm/s ...
+SETTLE_MAX_S = 10.0  # ... or this long (simulated s): a slow cascade's integrators converge
 
 
 class FlightError(RuntimeError):
@@ -97,6 +99,8 @@ def prepare(cfg: FlightConfig) -> tuple[Tracker, str]:
     method = method_for(tcfg, METHODS[method_name], cfg.fc_profile)
     tracker = Tracker(cfg.mission.trajectory(), method, tcfg,
                       model=model if method.uses_predictor else None)
+    # load the compiled closest-point kernel now, not on the first control step
+    tracker.trajectory.closest(tracker.trajectory.position(0.0), t_hint=0.0, window_s=1.0)
     return tracker, method_name
 
 
@@ -110,6 +114,21 @@ async def _stream(fc: FCLink, duration_s: float, dt: float, scale: float,
         await fc.send(r, r_v)
         k += 1
         await asyncio.sleep(max(0.0, start + k * dt / scale - time.monotonic()))
+
+
+async def _settle(fc: FCLink, start: Array, dt: float, scale: float) -> None:
+    """Hold the start until the vehicle is still there for half a second (at most SETTLE_MAX_S):
+    the mission's first second then begins from rest, as it was planned."""
+    begin = time.monotonic()
+    still = 0.0
+    k = 0
+    while k * dt < SETTLE_MAX_S and still < 0.5:
+        await fc.send(start, np.zeros(3))
+        near = np.linalg.norm(fc.cells.position - start) < SETTLED_M
+        slow = np.linalg.norm(fc.cells.velocity) < SETTLED_M_S
+        still = still + dt if near and slow else 0.0
+        k += 1
+        await asyncio.sleep(max(0.0, begin + k * dt / scale - time.monotonic()))
 
 
 async def fly(cfg: FlightConfig, progress: Callable[[str], None] | None = None) -> FlightResult:
@@ -129,7 +148,7 @@ async def fly(cfg: FlightConfig, progress: Callable[[str], None] | None = None) 
             leg = through(np.array([here, start]), speeds=TRANSFER_SPEED_M_S)
             await _stream(fc, leg.duration, dt, cfg.time_scale,
                           lambda t: (leg.position(t), leg.sample(t)[1]))
-        await _stream(fc, SETTLE_S, dt, cfg.time_scale, lambda t: (start, np.zeros(3)))
+        await _settle(fc, start, dt, cfg.time_scale)
         say(f"flying {mission.name} ({traj.duration:.1f} s) with method {method_name}")
         flightlog = FlightLog(path, {"vehicle": cfg.vehicle, "mission": mission.name,
                                      "method": method_name, "fault": cfg.fault,

@@ -14,6 +14,7 @@ import contextlib
 import logging
 import math
 import time
+import weakref
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
 from types import TracebackType
@@ -54,6 +55,19 @@ def _mavsdk_log(level: Any, message: str, file: str, line: int) -> bool:
     return True  # swallowed: MAVSDK prints to stdout in colour otherwise
 
 
+_EXECUTORS: weakref.WeakKeyDictionary[asyncio.AbstractEventLoop, ThreadPoolExecutor] = (
+    weakref.WeakKeyDictionary())
+
+
+def _own_default_executor(loop: asyncio.AbstractEventLoop) -> None:
+    """MAVSDK runs every request in the loop's default executor (min(32, CPUs + 4) threads: 6
+    here); slow calls (parameter timeouts, arming) could hold them all while a setpoint waits.
+    One larger pool per loop, set once; asyncio.run shuts it down at the end."""
+    if loop not in _EXECUTORS:
+        _EXECUTORS[loop] = ThreadPoolExecutor(max_workers=16, thread_name_prefix="fc-link")
+        loop.set_default_executor(_EXECUTORS[loop])
+
+
 class FCLink:
     """`async with FCLink(url) as fc:` connects (or raises LinkError) and streams telemetry."""
 
@@ -63,7 +77,6 @@ class FCLink:
         self.connect_timeout_s = connect_timeout_s
         self.telemetry_rate_hz = telemetry_rate_hz
         self.cells = Cells()
-        self._executor = ThreadPoolExecutor(max_workers=8, thread_name_prefix="fc-link")
         self._tasks: list[asyncio.Task[None]] = []
         self._mavsdk: Mavsdk | None = None
         self.telemetry: TelemetryAsync | None = None
@@ -71,8 +84,7 @@ class FCLink:
         self.offboard: OffboardAsync | None = None
 
     async def __aenter__(self) -> FCLink:
-        loop = asyncio.get_running_loop()
-        loop.set_default_executor(self._executor)  # MAVSDK's requests run in the default one
+        _own_default_executor(asyncio.get_running_loop())
         log_subscribe(_mavsdk_log)
         cfg = Configuration.create_with_component_type(ComponentType.COMPANION_COMPUTER)
         self._mavsdk = Mavsdk(cfg)
@@ -135,7 +147,6 @@ class FCLink:
                 with contextlib.suppress(Exception):
                     plugin.destroy()
         await self._close_mavsdk()
-        self._executor.shutdown(wait=False, cancel_futures=True)
 
     async def _close_mavsdk(self) -> None:
         if self._mavsdk is not None:
