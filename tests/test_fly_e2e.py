@@ -13,8 +13,8 @@ import pytest
 from pymavlink.dialects.v20 import common as mav
 
 from companion.evaluation.evaluate import evaluate
-from companion.flight.flightlog import read_log
 from companion.flight import link as link_module
+from companion.flight.flightlog import read_log
 from companion.flight.fly import FlightConfig, FlightError, fly
 from companion.mission import load_mission
 from tests.mavclient import MavClient
