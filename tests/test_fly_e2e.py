@@ -17,6 +17,7 @@ from companion.flight import link as link_module
 from companion.flight.flightlog import read_log
 from companion.flight.fly import FlightConfig, FlightError, fly
 from companion.mission import load_mission
+from companion.tracker import Command, Tracker
 from tests.mavclient import MavClient
 from tests.support import sitl_process
 
@@ -156,13 +157,13 @@ async def test_a_stalled_control_task_commands_hold_within_1_s(tmp_path: Path,
 
     monkeypatch.setattr(link_module.FCLink, "send", send)
     modes: list[tuple[float, str]] = []
-    real_hold = link_module.FCLink.hold
+    real_hold = link_module.FCLink.hold_from_thread
 
-    async def hold(self: link_module.FCLink) -> None:
-        await real_hold(self)
+    def hold(self: link_module.FCLink) -> None:
+        real_hold(self)
         modes.append((time.monotonic(), "hold sent"))
 
-    monkeypatch.setattr(link_module.FCLink, "hold", hold)
+    monkeypatch.setattr(link_module.FCLink, "hold_from_thread", hold)
     mission = load_mission(ROOT / "missions" / "paper-slalom.yaml")
     with sitl_process(speed=SPEED) as sitl:
         cfg = FlightConfig(url=sitl.mavsdk_url, mission=mission, method="none",
@@ -171,3 +172,37 @@ async def test_a_stalled_control_task_commands_hold_within_1_s(tmp_path: Path,
             await fly(cfg)
     assert modes, "the watchdog never commanded Hold"
     assert modes[0][0] - calls["stalled_at"] < 1.0
+
+
+async def test_a_control_step_that_blocks_the_event_loop_still_ends_in_hold(
+        tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    """A step that never yields (a runaway computation) blocks every task of the loop; the
+    watchdog is a thread for this case."""
+    real_command = Tracker.command
+    calls = {"n": 0, "stalled_at": 0.0}
+
+    def command(self: Tracker) -> Command:
+        calls["n"] += 1
+        if calls["n"] == 60:
+            calls["stalled_at"] = time.monotonic()
+            time.sleep(2.0)  # blocks the event loop: no task runs meanwhile
+        return real_command(self)
+
+    monkeypatch.setattr(Tracker, "command", command)
+    held: list[float] = []
+    real_hold = link_module.FCLink.hold_from_thread
+
+    def hold(self: link_module.FCLink) -> None:
+        real_hold(self)
+        held.append(time.monotonic())
+
+    monkeypatch.setattr(link_module.FCLink, "hold_from_thread", hold)
+    mission = load_mission(ROOT / "missions" / "paper-slalom.yaml")
+    with sitl_process(speed=SPEED) as sitl:
+        cfg = FlightConfig(url=sitl.mavsdk_url, mission=mission, method="none",
+                           log_dir=tmp_path, time_scale=SPEED)
+        with pytest.raises(FlightError, match="control task stalled"):
+            await fly(cfg)
+    assert held, "the watchdog never commanded Hold"
+    print(f"Hold {held[0] - calls['stalled_at']:.2f} s after the loop blocked")
+    assert held[0] - calls["stalled_at"] < 1.0

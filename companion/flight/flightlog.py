@@ -17,6 +17,7 @@ File name: `<vehicle>_<mission>_<method>_<fault>.csv`. Header lines start with `
   phase        collecting, correcting or uncorrected
   step_ms      the Tracker's compute for this step
   late_ms      how late the step started against its deadline
+  latency_ms   from the arrival of the telemetry sample used to the setpoint handed to MAVSDK
 """
 
 from __future__ import annotations
@@ -36,7 +37,7 @@ from companion.tracker import Command
 Array = npt.NDArray[np.float64]
 VECTORS = ("p", "v", "pd", "vd", "r", "rv", "pred", "val", "d")
 COLUMNS = ["t", "wall_s", *[f"{n}_{a}" for n in VECTORS for a in "xyz"], "valid", "relearn",
-           "fallback", "phase", "step_ms", "late_ms"]
+           "fallback", "phase", "step_ms", "late_ms", "latency_ms"]
 
 
 def log_name(vehicle: str, mission: str, method: str, fault: str) -> str:
@@ -58,7 +59,7 @@ class FlightLog:
         self.rows = 0
 
     def step(self, cmd: Command, p: Array, v: Array, *, relearned: bool, step_ms: float,
-             late_ms: float) -> None:
+             late_ms: float, latency_ms: float) -> None:
         def vec(a: Array) -> list[str]:
             return ["" if not math.isfinite(x) else f"{x:.5f}" for x in a]
 
@@ -66,7 +67,8 @@ class FlightLog:
             f"{cmd.t:.4f}", f"{time.monotonic() - self._t0:.4f}", *vec(p), *vec(v),
             *vec(cmd.p_d), *vec(cmd.v_d), *vec(cmd.r), *vec(cmd.r_v), *vec(cmd.prediction),
             *vec(cmd.validation), *vec(cmd.d), "" if cmd.valid is None else int(cmd.valid),
-            int(relearned), int(cmd.fallback), cmd.phase, f"{step_ms:.3f}", f"{late_ms:.3f}"])
+            int(relearned), int(cmd.fallback), cmd.phase, f"{step_ms:.3f}", f"{late_ms:.3f}",
+            f"{latency_ms:.3f}"])
         self.rows += 1
 
     def close(self) -> None:

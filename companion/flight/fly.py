@@ -13,11 +13,12 @@ Both failures end the flight with a clear error (exit code non-zero in the CLI).
 from __future__ import annotations
 
 import asyncio
-import contextlib
 import logging
+import multiprocessing
+import threading
 import time
 from collections.abc import Callable
-from concurrent.futures import Future, ThreadPoolExecutor
+from concurrent.futures import Executor, Future, ProcessPoolExecutor, ThreadPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -27,8 +28,9 @@ import numpy.typing as npt
 from companion.config import load_tracker_config, method_for
 from companion.evaluation.metrics import path_deviation, tracking_error
 from companion.flight.flightlog import FlightLog, log_name
-from companion.flight.link import FCLink, LinkError
+from companion.flight.link import FCLink
 from companion.learning.model import Model, ModelError, load_model
+from companion.learning.pruning import prune
 from companion.mission import Mission
 from companion.tracker import Relearned, Tracker, relearn
 from companion.trajectory import through
@@ -134,6 +136,31 @@ async def _settle(fc: FCLink, start: Array, dt: float, scale: float) -> None:
 async def fly(cfg: FlightConfig, progress: Callable[[str], None] | None = None) -> FlightResult:
     say = progress or (lambda s: log.info("%s", s))
     tracker, method_name = prepare(cfg)  # refuses a bad model before connecting
+    relearner = relearn_process() if tracker.meta_model is not None else None
+    try:
+        return await _fly(cfg, tracker, method_name, relearner, say)
+    finally:
+        if relearner is not None:
+            relearner.shutdown(wait=False, cancel_futures=True)
+
+
+def relearn_process() -> ProcessPoolExecutor:
+    """Relearning in its own process: k-means and the adaptation would otherwise take the GIL
+    from the control loop for milliseconds at a time (setpoint jitter p99 4.8 ms at 50 Hz with
+    a thread, measured). Started and warmed before connecting, so a flight never waits on it."""
+    pool = ProcessPoolExecutor(max_workers=1, mp_context=multiprocessing.get_context("spawn"))
+    pool.submit(warm_up).result(timeout=120)
+    return pool
+
+
+def warm_up() -> None:
+    """Import and run the relearning path once in the worker."""
+    rng = np.random.default_rng(0)
+    prune(rng.normal(size=(40, 6)), 20, seed=0)
+
+
+async def _fly(cfg: FlightConfig, tracker: Tracker, method_name: str,
+               relearner: Executor | None, say: Callable[[str], None]) -> FlightResult:
     mission, traj, dt = cfg.mission, tracker.trajectory, tracker.dt
     start = traj.position(0.0)
     path = cfg.log_dir / log_name(cfg.vehicle, mission.name, method_name, cfg.fault)
@@ -155,7 +182,8 @@ async def fly(cfg: FlightConfig, progress: Callable[[str], None] | None = None) 
                                      "fc_profile": cfg.fc_profile, "rate_hz": f"{1 / dt:g}",
                                      "time_scale": f"{cfg.time_scale:g}"})
         try:
-            periods = await _mission(fc, tracker, flightlog, cfg, traj.duration + SETTLE_S)
+            periods = await _mission(fc, tracker, flightlog, cfg, traj.duration + SETTLE_S,
+                                     relearner)
         finally:
             flightlog.close()
         say(f"mission done; end action {mission.end_action}")
@@ -169,11 +197,12 @@ async def fly(cfg: FlightConfig, progress: Callable[[str], None] | None = None) 
 
 
 async def _mission(fc: FCLink, tracker: Tracker, flightlog: FlightLog, cfg: FlightConfig,
-                   duration_s: float) -> list[float]:
+                   duration_s: float, relearner: Executor | None = None) -> list[float]:
     dt, scale = tracker.dt, cfg.time_scale
-    pool = ThreadPoolExecutor(max_workers=1, thread_name_prefix="relearn")
-    state = {"last_tick": time.monotonic()}
+    pool = relearner if relearner is not None else ThreadPoolExecutor(max_workers=1)
+    state: dict[str, float | bool] = {"last_tick": time.monotonic()}
     periods: list[float] = []
+    finished = asyncio.Event()
 
     async def control() -> None:
         pending: Future[Relearned] | None = None
@@ -185,6 +214,7 @@ async def _mission(fc: FCLink, tracker: Tracker, flightlog: FlightLog, cfg: Flig
             late_ms = (time.monotonic() - deadline) * 1e3
             state["last_tick"] = time.monotonic()
             p, v = fc.cells.position.copy(), fc.cells.velocity.copy()
+            sample_at = fc.cells.position_at
             begin = time.perf_counter()
             due = tracker.observe(k * dt, p, v)
             relearned = False
@@ -197,22 +227,25 @@ async def _mission(fc: FCLink, tracker: Tracker, flightlog: FlightLog, cfg: Flig
             step_ms = (time.perf_counter() - begin) * 1e3
             await fc.send(cmd.r, cmd.r_v)
             now = time.monotonic()
+            latency_ms = (now - sample_at) * 1e3
             if last_send is not None:
                 periods.append(now - last_send)
             last_send = now
-            flightlog.step(cmd, p, v, relearned=relearned, step_ms=step_ms, late_ms=late_ms)
+            flightlog.step(cmd, p, v, relearned=relearned, step_ms=step_ms, late_ms=late_ms,
+                           latency_ms=latency_ms)
             k += 1
             await asyncio.sleep(max(0.0, t0 + k * dt / scale - time.monotonic()))
         state["done"] = True
+        finished.set()
 
     async def watchdog() -> None:
-        while "done" not in state:
-            stalled = time.monotonic() - state["last_tick"]
-            if stalled > cfg.watchdog_s:
-                with contextlib.suppress(LinkError):
-                    await fc.hold()
-                raise FlightError(f"control task stalled for {stalled:.2f} s: commanded Hold")
-            await asyncio.sleep(0.05)
+        fired: asyncio.Future[object] = asyncio.wrap_future(dog.fired)
+        ended: asyncio.Future[object] = asyncio.ensure_future(finished.wait())
+        await asyncio.wait([fired, ended], return_when=asyncio.FIRST_COMPLETED)
+        ended.cancel()
+        if fired.done():
+            raise FlightError(dog.message)
+        fired.cancel()
 
     async def link() -> None:
         while "done" not in state:
@@ -221,6 +254,8 @@ async def _mission(fc: FCLink, tracker: Tracker, flightlog: FlightLog, cfg: Flig
                 raise FlightError(f"lost the flight controller: no telemetry for {silent:.1f} s")
             await asyncio.sleep(0.1)
 
+    dog = Watchdog(fc, state, cfg.watchdog_s)
+    dog.start()
     try:
         async with asyncio.TaskGroup() as tg:
             tg.create_task(control(), name="control")
@@ -229,8 +264,39 @@ async def _mission(fc: FCLink, tracker: Tracker, flightlog: FlightLog, cfg: Flig
     except* FlightError as group:
         raise group.exceptions[0] from None
     finally:
-        pool.shutdown(wait=False, cancel_futures=True)
+        state["done"] = True
+        dog.join(timeout=1.0)
+        if relearner is None:
+            pool.shutdown(wait=False, cancel_futures=True)
     return periods
+
+
+class Watchdog(threading.Thread):
+    """A thread, not a task: a control step that blocks the event loop (not just one that
+    awaits forever) must still end in Hold. It reads the control task's last tick and, past
+    the limit, commands Hold through MAVSDK's synchronous plugin, then wakes the loop."""
+
+    def __init__(self, fc: FCLink, state: dict[str, float | bool], limit_s: float) -> None:
+        super().__init__(name="watchdog", daemon=True)
+        self.fc, self.state, self.limit_s = fc, state, limit_s
+        self.fired: Future[object] = Future()
+        self.message = ""
+        self.held_at: float | None = None
+
+    def run(self) -> None:
+        while not self.state.get("done"):
+            stalled = time.monotonic() - float(self.state["last_tick"])
+            if stalled > self.limit_s:
+                try:
+                    self.fc.hold_from_thread()
+                    self.held_at = time.monotonic()
+                    self.message = f"control task stalled for {stalled:.2f} s: commanded Hold"
+                except Exception as exc:  # the link may be gone as well
+                    self.message = f"control task stalled for {stalled:.2f} s; Hold failed: {exc}"
+                if not self.fired.done():  # the flight may have just ended
+                    self.fired.set_result(None)
+                return
+            time.sleep(0.02)
 
 
 def _result(path: Path, tracker: Tracker, periods: list[float], method: str,

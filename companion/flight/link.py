@@ -200,6 +200,12 @@ class FCLink:
         assert self.offboard is not None
         await self._request("offboard stop (hold)", self.offboard.stop())
 
+    def hold_from_thread(self) -> None:
+        """Hold, callable from a thread while the event loop may be blocked (the watchdog's
+        path): the asyncio plugin wraps MAVSDK's synchronous one, which this calls directly."""
+        assert self.offboard is not None
+        self.offboard._plugin.stop()
+
     async def land(self, timeout_s: float = 60.0) -> None:
         assert self.action is not None
         await self._request("land", self.action.land())

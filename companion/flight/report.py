@@ -19,7 +19,9 @@ def summary(path: Path) -> dict[str, float]:
             "max_dev_cm": 100 * float(np.nanmax(d)), "track_err_cm": 100 * float(np.nanmean(track)),
             "relearns": float(np.nansum(c["relearn"])),
             "step_ms_p99": float(np.nanpercentile(c["step_ms"], 99)),
-            "late_ms_p99": float(np.nanpercentile(c["late_ms"], 99))}
+            "late_ms_p99": float(np.nanpercentile(c["late_ms"], 99)),
+            "latency_ms_p50": float(np.nanpercentile(c["latency_ms"], 50)),
+            "latency_ms_p99": float(np.nanpercentile(c["latency_ms"], 99))}
 
 
 def write_report(path: Path, out: Path) -> Path:
