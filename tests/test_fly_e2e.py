@@ -206,3 +206,16 @@ async def test_a_control_step_that_blocks_the_event_loop_still_ends_in_hold(
     assert held, "the watchdog never commanded Hold"
     print(f"Hold {held[0] - calls['stalled_at']:.2f} s after the loop blocked")
     assert held[0] - calls["stalled_at"] < 1.0
+
+
+@pytest.mark.parametrize("name", ["line-0.5", "square", "figure-8"])
+async def test_smoke_each_shipped_mission_flies_and_lands(name: str, tmp_path: Path) -> None:
+    """The paper's slalom flies above; the rest fly here with best (no fault), to the end
+    action. The figure-8 crosses itself: the closest point follows the current pass."""
+    mission = load_mission(ROOT / "missions" / f"{name}.yaml")
+    with sitl_process(speed=4.0) as sitl:
+        cfg = FlightConfig(url=sitl.mavsdk_url, mission=mission, method="best", log_dir=tmp_path,
+                           time_scale=4.0)
+        r = await fly(cfg)
+    assert r.steps >= mission.trajectory().duration / 0.05
+    assert r.avg_dev_cm < 3.0, r  # no fault: PX4-like tracking plus the correction

@@ -15,6 +15,7 @@ from __future__ import annotations
 import asyncio
 import logging
 import multiprocessing
+import os
 import threading
 import time
 from collections.abc import Callable
@@ -154,7 +155,9 @@ def relearn_process() -> ProcessPoolExecutor:
 
 
 def warm_up() -> None:
-    """Import and run the relearning path once in the worker."""
+    """Import and run the relearning path once in the worker, and lower its priority: on a
+    companion computer's few cores the control loop must win when both want the CPU."""
+    os.nice(10)
     rng = np.random.default_rng(0)
     prune(rng.normal(size=(40, 6)), 20, seed=0)
 

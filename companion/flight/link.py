@@ -190,8 +190,11 @@ class FCLink:
         await self._request("offboard start", self.offboard.start())
 
     async def send(self, r: Array, r_v: Array, yaw_deg: float = 0.0) -> None:
+        """The position+velocity setpoint, handed to MAVSDK in line: the setter only stores the
+        target for MAVSDK's own sender (about 0.1 ms), while the asyncio wrapper's executor
+        round trip added milliseconds of scheduling jitter to the setpoint period."""
         assert self.offboard is not None
-        await self.offboard.set_position_velocity_ned(
+        self.offboard._plugin.set_position_velocity_ned(
             PositionNedYaw(float(r[0]), float(r[1]), float(r[2]), yaw_deg),
             VelocityNedYaw(float(r_v[0]), float(r_v[1]), float(r_v[2]), yaw_deg))
 
