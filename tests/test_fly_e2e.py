@@ -41,6 +41,7 @@ async def test_the_paper_mission_under_f1star_uncorrected_and_with_best(tmp_path
     meta, cols = read_log(best.log)
     assert meta["method"] == "best"
     assert len(cols["t"]) == best.steps >= 200
+    print(f"best: {best.relearns} relearns, max {best.max_dev_cm:.2f} cm")
     compare_with_the_evaluator("F1*-slalom", none.avg_dev_cm, best.avg_dev_cm)
 
 
@@ -51,7 +52,8 @@ def compare_with_the_evaluator(scenario: str, none_cm: float, best_cm: float) ->
     by = {r.variant: r for r in rows}
     print(f"{scenario}: flight none {none_cm:.2f} cm, best {best_cm:.2f} cm; evaluator baseline "
           f"{by['baseline'].avg_dev_cm:.2f} cm, best {by['best'].avg_dev_cm:.2f} cm")
-    # the issue asks for 1.3 times; measured 1.04-1.25 (F1*) and 1.6 (F2* at 4 s): see the note.
+    # the issue asks for 1.3 times; measured 0.9-1.06 (F1*, one flight 2.4) and 1.34-1.36 (F2* at
+    # 4 s) with 100 Hz telemetry: see the note.
     # This bound catches a flight path that broke, not the target.
     assert best_cm <= 2.0 * by["best"].avg_dev_cm
     # the improvement over uncorrected flight the evaluator shows, at least half of it

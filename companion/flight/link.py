@@ -72,7 +72,9 @@ class FCLink:
     """`async with FCLink(url) as fc:` connects (or raises LinkError) and streams telemetry."""
 
     def __init__(self, url: str, *, connect_timeout_s: float = 30.0,
-                 telemetry_rate_hz: float = 50.0) -> None:
+                 telemetry_rate_hz: float = 100.0) -> None:
+        # 100 Hz position telemetry: at 50 Hz the newest sample is up to 20 ms old at a step,
+        # 2-3 cm along the path at slalom speeds, and the flights came out 1.6x the batch runs
         self.url = url
         self.connect_timeout_s = connect_timeout_s
         self.telemetry_rate_hz = telemetry_rate_hz
