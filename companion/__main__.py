@@ -1,3 +1,4 @@
 from companion.cli import main
 
-raise SystemExit(main())
+if __name__ == "__main__":  # the relearning process is spawned: it must not run the CLI again
+    raise SystemExit(main())

@@ -13,6 +13,7 @@ Both failures end the flight with a clear error (exit code non-zero in the CLI).
 from __future__ import annotations
 
 import asyncio
+import gc
 import logging
 import multiprocessing
 import os
@@ -259,6 +260,10 @@ async def _mission(fc: FCLink, tracker: Tracker, flightlog: FlightLog, cfg: Flig
 
     dog = Watchdog(fc, state, cfg.watchdog_s)
     dog.start()
+    # Everything allocated so far (MAVSDK, numpy, the models) is moved out of the collector's
+    # reach: a full collection over it stalled the loop by tens of milliseconds (measured).
+    gc.collect()
+    gc.freeze()
     try:
         async with asyncio.TaskGroup() as tg:
             tg.create_task(control(), name="control")
@@ -268,6 +273,7 @@ async def _mission(fc: FCLink, tracker: Tracker, flightlog: FlightLog, cfg: Flig
         raise group.exceptions[0] from None
     finally:
         state["done"] = True
+        gc.unfreeze()
         dog.join(timeout=1.0)
         if relearner is None:
             pool.shutdown(wait=False, cancel_futures=True)
