@@ -49,6 +49,8 @@ def run(quick: bool = False) -> dict[str, float]:
                 r: FlightResult = asyncio.run(fly(cfg, progress=lambda _s: None))
                 wall, cpu = time.monotonic() - wall, cpu_s() - cpu
                 _, c = read_log(r.log)
+                worst = int(np.nanargmax(c["late_ms"]))
+                out[f"{method}_worst_late_step"] = float(worst)
                 period = np.diff(c["wall_s"]) * 1e3
                 jitter = np.abs(period - 1e3 * 0.05 / SPEED)
                 for key, value in (
@@ -66,7 +68,8 @@ def run(quick: bool = False) -> dict[str, float]:
                       f"{out[f'{method}_latency_ms_p50']:.2f} ms, p99 "
                       f"{out[f'{method}_latency_ms_p99']:.2f} ms; step p99 "
                       f"{out[f'{method}_step_ms_p99']:.2f} ms; {r.relearns} relearns; CPU "
-                      f"{100 * out[f'{method}_cpu_share']:.0f} % of a core (whole flight)",
+                      f"{100 * out[f'{method}_cpu_share']:.0f} % of a core (whole flight); "
+                      f"latest step {worst} of {len(c['t'])}",
                       flush=True)
     finally:
         proc.send_signal(signal.SIGTERM)

@@ -7,6 +7,7 @@ import re
 import subprocess
 import sys
 import time
+from dataclasses import replace
 from pathlib import Path
 
 import pytest
@@ -15,7 +16,7 @@ from pymavlink.dialects.v20 import common as mav
 from companion.evaluation.evaluate import evaluate
 from companion.flight import link as link_module
 from companion.flight.flightlog import read_log
-from companion.flight.fly import FlightConfig, FlightError, fly
+from companion.flight.fly import FlightConfig, FlightError, fly, prepare
 from companion.mission import load_mission
 from companion.tracker import Command, Tracker
 from tests.mavclient import MavClient
@@ -221,3 +222,17 @@ async def test_smoke_each_shipped_mission_flies_and_lands(name: str, tmp_path: P
         r = await fly(cfg)
     assert r.steps >= mission.trajectory().duration / 0.05
     assert r.avg_dev_cm < 3.0, r  # no fault: PX4-like tracking plus the correction
+
+
+def test_a_corrupt_model_flies_uncorrected_only_behind_the_flag(tmp_path: Path) -> None:
+    broken = tmp_path / "model"
+    broken.mkdir()
+    (broken / "model.json").write_text("{not json")
+    (broken / "weights.npz").write_bytes(b"garbage")
+    mission = load_mission(ROOT / "missions" / "paper-slalom.yaml")
+    cfg = FlightConfig(url="udpin://0.0.0.0:14599", mission=mission, method="best", model=broken)
+    with pytest.raises(FlightError, match=r"refusing to take off: .*not valid JSON"):
+        prepare(cfg)
+    tracker, method = prepare(replace(cfg, allow_uncorrected=True))
+    assert method == "none"
+    assert tracker.method.law == "none"
