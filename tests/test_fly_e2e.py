@@ -159,12 +159,19 @@ async def test_a_stalled_control_task_commands_hold_within_1_s(tmp_path: Path,
         await real_send(self, r, r_v, yaw_deg)  # type: ignore[arg-type]
 
     monkeypatch.setattr(link_module.FCLink, "send", send)
-    modes: list[tuple[float, str]] = []
+    held = await fly_to_a_stall(tmp_path, monkeypatch)
+    print(f"Hold {held - calls['stalled_at']:.2f} s after the setpoint call hung")
+    assert held - calls["stalled_at"] < 1.0
+
+
+async def fly_to_a_stall(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> float:
+    """Fly until the watchdog ends the flight; when the Hold went out (monotonic s)."""
+    held: list[float] = []
     real_hold = link_module.FCLink.hold_from_thread
 
     def hold(self: link_module.FCLink) -> None:
         real_hold(self)
-        modes.append((time.monotonic(), "hold sent"))
+        held.append(time.monotonic())
 
     monkeypatch.setattr(link_module.FCLink, "hold_from_thread", hold)
     mission = load_mission(ROOT / "missions" / "paper-slalom.yaml")
@@ -173,8 +180,8 @@ async def test_a_stalled_control_task_commands_hold_within_1_s(tmp_path: Path,
                            log_dir=tmp_path, time_scale=SPEED)
         with pytest.raises(FlightError, match="control task stalled"):
             await fly(cfg)
-    assert modes, "the watchdog never commanded Hold"
-    assert modes[0][0] - calls["stalled_at"] < 1.0
+    assert held, "the watchdog never commanded Hold"
+    return held[0]
 
 
 async def test_a_control_step_that_blocks_the_event_loop_still_ends_in_hold(
@@ -192,23 +199,9 @@ async def test_a_control_step_that_blocks_the_event_loop_still_ends_in_hold(
         return real_command(self)
 
     monkeypatch.setattr(Tracker, "command", command)
-    held: list[float] = []
-    real_hold = link_module.FCLink.hold_from_thread
-
-    def hold(self: link_module.FCLink) -> None:
-        real_hold(self)
-        held.append(time.monotonic())
-
-    monkeypatch.setattr(link_module.FCLink, "hold_from_thread", hold)
-    mission = load_mission(ROOT / "missions" / "paper-slalom.yaml")
-    with sitl_process(speed=SPEED) as sitl:
-        cfg = FlightConfig(url=sitl.mavsdk_url, mission=mission, method="none",
-                           log_dir=tmp_path, time_scale=SPEED)
-        with pytest.raises(FlightError, match="control task stalled"):
-            await fly(cfg)
-    assert held, "the watchdog never commanded Hold"
-    print(f"Hold {held[0] - calls['stalled_at']:.2f} s after the loop blocked")
-    assert held[0] - calls["stalled_at"] < 1.0
+    held = await fly_to_a_stall(tmp_path, monkeypatch)
+    print(f"Hold {held - calls['stalled_at']:.2f} s after the loop blocked")
+    assert held - calls["stalled_at"] < 1.0
 
 
 @pytest.mark.parametrize("name", ["line-0.5", "square", "figure-8"])

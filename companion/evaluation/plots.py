@@ -9,6 +9,7 @@ from pathlib import Path
 import numpy as np
 
 from companion.evaluation.evaluate import Trace
+from companion.figures import save_figure
 from companion.mission import Mission
 
 PATH_VARIANTS = ("baseline", "paper", "best")
@@ -62,11 +63,7 @@ def write_figures(traces: Sequence[Trace], directory: Path) -> list[Path]:
         ax_dev.set_yscale("symlog", linthresh=1.0)
         ax_dev.legend(fontsize=7, ncol=2)
         ax_dev.set_title("deviation over time")
-        fig.tight_layout()
-        out = directory / f"{_safe(key[0])}_{key[1]}.png"
-        fig.savefig(out, dpi=110)
-        plt.close(fig)
-        written.append(out)
+        written.append(save_figure(fig, directory / f"{_safe(key[0])}_{key[1]}.png"))
     return written
 
 
@@ -97,8 +94,4 @@ def write_mission_figure(mission: Mission, out: Path) -> Path:
     side.plot(t, np.linalg.norm(v, axis=1), label="speed (m/s)")
     side.set_xlabel("t (s)")
     side.legend(fontsize=8)
-    fig.tight_layout()
-    out.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(out, dpi=110)
-    plt.close(fig)
-    return out
+    return save_figure(fig, out)

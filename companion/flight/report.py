@@ -6,6 +6,7 @@ from pathlib import Path
 
 import numpy as np
 
+from companion.figures import save_figure
 from companion.flight.flightlog import read_log
 
 
@@ -50,8 +51,4 @@ def write_report(path: Path, out: Path) -> Path:
     dev.set_xlabel("t (s)")
     dev.set_ylabel("cm")
     dev.legend(fontsize=7)
-    fig.tight_layout()
-    out.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(out, dpi=110)
-    plt.close(fig)
-    return out
+    return save_figure(fig, out)
