@@ -90,6 +90,15 @@ def build_parser() -> argparse.ArgumentParser:
                    help="simulated seconds per wall second (the SITL's --speed); 1 for real")
     f.add_argument("--allow-uncorrected", action="store_true",
                    help="fly without correction if the model cannot be loaded")
+    f.add_argument("--mqtt", metavar="HOST[:PORT]", help="publish state and events to this broker")
+    f.add_argument("--mqtt-prefix", default="meta-tracking", help="topic prefix")
+    f.add_argument("--mqtt-commands", action="store_true",
+                   help="obey hold, land and abort on {prefix}/v1/{vehicle}/cmd")
+    f.add_argument("--mqtt-user", help="broker user name")
+    f.add_argument("--mqtt-password-env", metavar="VAR",
+                   help="environment variable holding the broker password")
+    f.add_argument("--mqtt-tls", action="store_true", help="TLS to the broker")
+    f.add_argument("--mqtt-ca", help="CA certificate file for TLS")
 
     dm = sub.add_parser("demo", help="the main job: the bundled SITL under F1*, the paper's "
                         "mission flown uncorrected, with the paper's method and with best")
@@ -244,10 +253,25 @@ def _fly(args: argparse.Namespace) -> int:
     from companion.plan import load_any
 
     mission = load_any(args.mission)  # an invalid mission is refused before anything connects
+    mqtt = None
+    if args.mqtt:
+        import os
+
+        from companion.ground.mqtt import MqttConfig
+
+        host, _, port = args.mqtt.partition(":")
+        if port and not port.isdigit():
+            raise ValueError(f"--mqtt {args.mqtt}: the port must be a number")
+        password = os.environ.get(args.mqtt_password_env) if args.mqtt_password_env else None
+        if args.mqtt_password_env and password is None:
+            raise ValueError(f"--mqtt-password-env: {args.mqtt_password_env} is not set")
+        mqtt = MqttConfig(host=host, port=int(port or 1883), prefix=args.mqtt_prefix,
+                          vehicle_id=args.vehicle, username=args.mqtt_user, password=password,
+                          tls=args.mqtt_tls, ca_file=args.mqtt_ca, commands=args.mqtt_commands)
     cfg = FlightConfig(url=args.url, mission=mission, method=args.method, model=args.model,
                        fc_profile=args.fc_profile, log_dir=args.log, vehicle=args.vehicle,
                        fault=args.fault, time_scale=args.time_scale,
-                       allow_uncorrected=args.allow_uncorrected)
+                       allow_uncorrected=args.allow_uncorrected, mqtt=mqtt)
     r = asyncio.run(fly(cfg, progress=lambda s: print(f"companion: {s}", flush=True)))
     print(f"companion: {mission.name} with {r.method}: average deviation {r.avg_dev_cm:.2f} cm, "
           f"max {r.max_dev_cm:.2f} cm, tracking error {r.track_err_cm:.2f} cm, {r.relearns} "

@@ -21,7 +21,7 @@ import threading
 import time
 from collections.abc import Callable
 from concurrent.futures import Executor, Future, ProcessPoolExecutor, ThreadPoolExecutor
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
@@ -31,10 +31,11 @@ from companion.config import load_tracker_config, method_for
 from companion.evaluation.metrics import path_deviation, tracking_error
 from companion.flight.flightlog import FlightLog, log_name
 from companion.flight.link import FCLink
+from companion.ground.mqtt import GroundLink, MqttConfig
 from companion.learning.model import Model, ModelError, load_model
 from companion.learning.pruning import prune
 from companion.mission import Mission
-from companion.tracker import Relearned, Tracker, relearn
+from companion.tracker import Command, Relearned, Tracker, relearn
 from companion.trajectory import through
 
 Array = npt.NDArray[np.float64]
@@ -48,6 +49,10 @@ SETTLE_MAX_S = 10.0  # ... or this long (simulated s): a slow cascade's integrat
 
 class FlightError(RuntimeError):
     """The flight was refused or aborted; the message says why."""
+
+
+class GroundCommand(Exception):  # noqa: N818 - a request, not an error
+    """hold, land or abort, received over MQTT while commands are enabled."""
 
 
 @dataclass(frozen=True)
@@ -64,6 +69,7 @@ class FlightConfig:
     watchdog_s: float = 0.5
     link_timeout_s: float = 1.5  # no position telemetry for this long (wall s): the FC is gone
     allow_uncorrected: bool = False  # fly method none when the model cannot be loaded
+    mqtt: MqttConfig | None = None  # the ground link, off unless configured
 
 
 @dataclass(frozen=True)
@@ -76,6 +82,8 @@ class FlightResult:
     steps: int
     period_jitter_ms_p99: float  # |actual setpoint period - nominal|, wall time
     method: str
+    ended_by: str = "mission"  # or "ground: land" / "ground: hold"
+    mqtt_dropped: int = 0  # ground messages lost to a full queue while the broker was away
 
 
 def default_model(method: str, fc_profile: str) -> Path:
@@ -139,11 +147,21 @@ async def fly(cfg: FlightConfig, progress: Callable[[str], None] | None = None) 
     say = progress or (lambda s: log.info("%s", s))
     tracker, method_name = prepare(cfg)  # refuses a bad model before connecting
     relearner = relearn_process() if tracker.meta_model is not None else None
+    ground = GroundLink(cfg.mqtt) if cfg.mqtt is not None else None
+    ground_task = asyncio.create_task(ground.run(), name="mqtt") if ground else None
     try:
-        return await _fly(cfg, tracker, method_name, relearner, say)
+        return await _fly(cfg, tracker, method_name, relearner, say, ground)
+    except FlightError as exc:
+        if ground is not None:
+            ground.event("failsafe", reason=str(exc))
+        raise
     finally:
         if relearner is not None:
             relearner.shutdown(wait=False, cancel_futures=True)
+        if ground is not None and ground_task is not None:
+            await ground.close()
+            ground_task.cancel()
+            await asyncio.gather(ground_task, return_exceptions=True)
 
 
 def relearn_process() -> ProcessPoolExecutor:
@@ -164,56 +182,76 @@ def warm_up() -> None:
 
 
 async def _fly(cfg: FlightConfig, tracker: Tracker, method_name: str,
-               relearner: Executor | None, say: Callable[[str], None]) -> FlightResult:
+               relearner: Executor | None, say: Callable[[str], None],
+               ground: GroundLink | None) -> FlightResult:
+    def stage(name: str, text: str) -> None:
+        say(text)
+        if ground is not None:
+            ground.event("stage", stage=name, text=text)
+
     mission, traj, dt = cfg.mission, tracker.trajectory, tracker.dt
     start = traj.position(0.0)
     path = cfg.log_dir / log_name(cfg.vehicle, mission.name, method_name, cfg.fault)
     async with FCLink(cfg.url, connect_timeout_s=30.0) as fc:
-        say(f"connected to {cfg.url}; arming and taking off to {mission.takeoff_altitude_m} m")
+        stage("connected", f"connected to {cfg.url}; arming and taking off to "
+              f"{mission.takeoff_altitude_m} m")
         await fc.arm_and_take_off(mission.takeoff_altitude_m)
         here = fc.cells.position.copy()
         await fc.start_offboard(here, np.zeros(3))
         distance = float(np.linalg.norm(start - here))
         if distance > 0.05:
-            say(f"offboard; transfer {distance:.1f} m to the mission start")
+            stage("offboard", f"offboard; transfer {distance:.1f} m to the mission start")
             leg = through(np.array([here, start]), speeds=TRANSFER_SPEED_M_S)
             await _stream(fc, leg.duration, dt, cfg.time_scale,
                           lambda t: (leg.position(t), leg.sample(t)[1]))
         await _settle(fc, start, dt, cfg.time_scale)
-        say(f"flying {mission.name} ({traj.duration:.1f} s) with method {method_name}")
+        stage("mission", f"flying {mission.name} ({traj.duration:.1f} s) with method "
+              f"{method_name}")
         flightlog = FlightLog(path, {"vehicle": cfg.vehicle, "mission": mission.name,
                                      "method": method_name, "fault": cfg.fault,
                                      "fc_profile": cfg.fc_profile, "rate_hz": f"{1 / dt:g}",
                                      "time_scale": f"{cfg.time_scale:g}"})
+        periods: list[float] = []
+        end_action: str = mission.end_action
+        ended_by = "mission"
         try:
-            periods = await _mission(fc, tracker, flightlog, cfg, traj.duration + SETTLE_S,
-                                     relearner)
+            await _mission(fc, tracker, flightlog, cfg, traj.duration + SETTLE_S, relearner,
+                           ground, periods)
+        except GroundCommand as cmd:
+            if str(cmd) == "abort":
+                await fc.hold()
+                raise FlightError("aborted by a ground command: holding") from None
+            end_action, ended_by = str(cmd), f"ground: {cmd}"
         finally:
             flightlog.close()
-        say(f"mission done; end action {mission.end_action}")
-        if mission.end_action == "land":
+        stage("end", f"mission done ({ended_by}); end action {end_action}")
+        if end_action == "land":
             await fc.land()
-        elif mission.end_action == "return":
+        elif end_action == "return":
             await fc.return_to_launch()
         else:
             await fc.hold()
-    return _result(path, tracker, periods, method_name, cfg.time_scale)
+        stage("ended", f"{end_action} complete")
+    result = _result(path, tracker, periods, method_name, cfg.time_scale)
+    return replace(result, ended_by=ended_by,
+                   mqtt_dropped=ground.dropped if ground is not None else 0)
 
 
 async def _mission(fc: FCLink, tracker: Tracker, flightlog: FlightLog, cfg: FlightConfig,
-                   duration_s: float, relearner: Executor | None = None) -> list[float]:
+                   duration_s: float, relearner: Executor | None, ground: GroundLink | None,
+                   periods: list[float]) -> None:
     dt, scale = tracker.dt, cfg.time_scale
     pool = relearner if relearner is not None else ThreadPoolExecutor(max_workers=1)
     state: dict[str, float | bool] = {"last_tick": time.monotonic()}
-    periods: list[float] = []
     finished = asyncio.Event()
+    telemetry_every = max(1, round(1.0 / (dt * cfg.mqtt.telemetry_hz))) if cfg.mqtt else 0
 
     async def control() -> None:
         pending: Future[Relearned] | None = None
         t0 = time.monotonic()
         last_send = None
         k = 0
-        while k * dt <= duration_s:
+        while k * dt <= duration_s and not state.get("done"):
             deadline = t0 + k * dt / scale
             late_ms = (time.monotonic() - deadline) * 1e3
             state["last_tick"] = time.monotonic()
@@ -237,6 +275,8 @@ async def _mission(fc: FCLink, tracker: Tracker, flightlog: FlightLog, cfg: Flig
             last_send = now
             flightlog.step(cmd, p, v, relearned=relearned, step_ms=step_ms, late_ms=late_ms,
                            latency_ms=latency_ms)
+            if ground is not None:
+                _report(ground, cmd, p, v, k, relearned, telemetry_every)
             k += 1
             await asyncio.sleep(max(0.0, t0 + k * dt / scale - time.monotonic()))
         state["done"] = True
@@ -250,6 +290,19 @@ async def _mission(fc: FCLink, tracker: Tracker, flightlog: FlightLog, cfg: Flig
         if fired.done():
             raise FlightError(dog.message)
         fired.cancel()
+
+    async def commands() -> None:
+        if ground is None:
+            await finished.wait()
+            return
+        getter = asyncio.ensure_future(ground.commands.get())
+        ended = asyncio.ensure_future(finished.wait())
+        await asyncio.wait([getter, ended], return_when=asyncio.FIRST_COMPLETED)
+        ended.cancel()
+        if getter.done():
+            state["done"] = True  # the control loop ends at its next step
+            raise GroundCommand(getter.result())
+        getter.cancel()
 
     async def link() -> None:
         while "done" not in state:
@@ -269,7 +322,10 @@ async def _mission(fc: FCLink, tracker: Tracker, flightlog: FlightLog, cfg: Flig
             tg.create_task(control(), name="control")
             tg.create_task(watchdog(), name="watchdog")
             tg.create_task(link(), name="link")
+            tg.create_task(commands(), name="ground-commands")
     except* FlightError as group:
+        raise group.exceptions[0] from None
+    except* GroundCommand as group:
         raise group.exceptions[0] from None
     finally:
         state["done"] = True
@@ -277,7 +333,22 @@ async def _mission(fc: FCLink, tracker: Tracker, flightlog: FlightLog, cfg: Flig
         dog.join(timeout=1.0)
         if relearner is None:
             pool.shutdown(wait=False, cancel_futures=True)
-    return periods
+
+
+def _report(ground: GroundLink, cmd: Command, p: Array, v: Array, k: int, relearned: bool,
+            every: int) -> None:
+    """The step's events, and telemetry every `every` steps."""
+    if relearned:
+        ground.event("relearn", t=cmd.t)
+    if cmd.valid is False:
+        ground.event("invalidation", t=cmd.t)
+    if cmd.fallback:
+        ground.event("fallback", t=cmd.t)
+    if every and k % every == 0:
+        ground.publish("telemetry", {
+            "t_mission": cmd.t, "position_m": p, "velocity_m_s": v, "setpoint_m": cmd.r,
+            "setpoint_velocity_m_s": cmd.r_v, "desired_m": cmd.p_d, "prediction_m": cmd.prediction,
+            "deviation_m": cmd.d, "phase": cmd.phase})
 
 
 class Watchdog(threading.Thread):

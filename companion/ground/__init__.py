@@ -1,0 +1,1 @@
+"""The ground link: MQTT state, events and commands (off unless configured)."""
