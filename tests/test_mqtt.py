@@ -58,7 +58,7 @@ async def send_command(port: int, vehicle: str, command: str) -> None:
 async def mission_started(seen: list[tuple[float, str, Any]], timeout_s: float = 60.0) -> None:
     """Until the companion's `stage: mission` event arrives (messages land in `seen`)."""
     deadline = time.monotonic() + timeout_s
-    while not any(e.get("stage") == "mission" for e in kinds(seen, "events")):  # noqa: ASYNC110
+    while not any(e.get("stage") == "mission" for e in kinds(seen, "events")):
         assert time.monotonic() < deadline, "no mission stage event"
         await asyncio.sleep(0.05)
 
