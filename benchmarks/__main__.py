@@ -12,14 +12,21 @@ import os
 import sys
 from pathlib import Path
 
-from benchmarks import bench_engine, bench_flight, bench_learning, bench_server, bench_tracker
+from benchmarks import (
+    bench_engine,
+    bench_flight,
+    bench_learning,
+    bench_mqtt,
+    bench_server,
+    bench_tracker,
+)
 
 
 def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(prog="python -m benchmarks", description=__doc__)
     p.add_argument("--quick", action="store_true", help="shorter runs (a smoke test of the benches)")
     p.add_argument("--json", type=Path, default=Path("out/benchmarks.json"))
-    p.add_argument("--only", choices=["engine", "server", "learning", "tracker", "flight"])
+    p.add_argument("--only", choices=["engine", "server", "learning", "tracker", "flight", "mqtt"])
     args = p.parse_args(argv)
     print(f"machine: {os.cpu_count()} CPUs, load average {os.getloadavg()[0]:.2f}", flush=True)
     results: dict[str, object] = {}
@@ -33,6 +40,8 @@ def main(argv: list[str] | None = None) -> int:
         results["tracker"] = bench_tracker.run(quick=args.quick)
     if args.only in (None, "flight"):
         results["flight"] = bench_flight.run(quick=args.quick)
+    if args.only in (None, "mqtt"):
+        results["mqtt"] = bench_mqtt.run(quick=args.quick)
     args.json.parent.mkdir(parents=True, exist_ok=True)
     args.json.write_text(json.dumps(results, indent=2))
     print(f"wrote {args.json}")
