@@ -248,8 +248,9 @@ def _mission(args: argparse.Namespace) -> int:
 
 def _fly(args: argparse.Namespace) -> int:
     import asyncio
+    import signal
 
-    from companion.flight.fly import FlightConfig, fly
+    from companion.flight.fly import FlightConfig, FlightResult, fly
     from companion.plan import load_any
 
     mission = load_any(args.mission)  # an invalid mission is refused before anything connects
@@ -272,7 +273,18 @@ def _fly(args: argparse.Namespace) -> int:
                        fc_profile=args.fc_profile, log_dir=args.log, vehicle=args.vehicle,
                        fault=args.fault, time_scale=args.time_scale,
                        allow_uncorrected=args.allow_uncorrected, mqtt=mqtt)
-    r = asyncio.run(fly(cfg, progress=lambda s: print(f"companion: {s}", flush=True)))
+    async def flight() -> FlightResult:
+        # SIGTERM (a container stop, systemd) cancels the flight, which commands Hold first
+        task = asyncio.current_task()
+        assert task is not None
+        asyncio.get_running_loop().add_signal_handler(signal.SIGTERM, task.cancel)
+        return await fly(cfg, progress=lambda s: print(f"companion: {s}", flush=True))
+
+    try:
+        r = asyncio.run(flight())
+    except (asyncio.CancelledError, KeyboardInterrupt):
+        print("companion: stopped by a signal mid-flight: commanded Hold", file=sys.stderr)
+        return 143
     print(f"companion: {mission.name} with {r.method}: average deviation {r.avg_dev_cm:.2f} cm, "
           f"max {r.max_dev_cm:.2f} cm, tracking error {r.track_err_cm:.2f} cm, {r.relearns} "
           f"relearns, setpoint period jitter p99 {r.period_jitter_ms_p99:.2f} ms; log {r.log}")

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import asyncio
 import re
+import signal
 import subprocess
 import sys
 import time
@@ -19,6 +20,7 @@ from companion.flight.flightlog import read_log
 from companion.flight.fly import FlightConfig, FlightError, fly, prepare
 from companion.mission import load_mission
 from companion.tracker import Command, Tracker
+from sitl.mavlink.modes import FlightMode
 from tests.mavclient import MavClient
 from tests.support import sitl_process
 
@@ -229,3 +231,28 @@ def test_a_corrupt_model_flies_uncorrected_only_behind_the_flag(tmp_path: Path) 
     tracker, method = prepare(replace(cfg, allow_uncorrected=True))
     assert method == "none"
     assert tracker.method.law == "none"
+
+
+def test_sigterm_mid_flight_commands_hold_and_exits() -> None:
+    with sitl_process(speed=SPEED) as sitl:
+        proc = subprocess.Popen(
+            [sys.executable, "-m", "companion", "fly", str(ROOT / "missions" / "paper-slalom.yaml"),
+             "--url", sitl.mavsdk_url, "--method", "none", "--time-scale", str(SPEED),
+             "--log", "/tmp/companion-e2e"], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+            text=True)
+        assert proc.stdout is not None
+        for line in proc.stdout:
+            if "flying paper-slalom" in line:
+                break
+        time.sleep(1.0)
+        proc.send_signal(signal.SIGTERM)
+        _, err = proc.communicate(timeout=20)
+        gcs = MavClient(sitl.gcs_port)
+        try:
+            gcs.heartbeat()  # the SITL answers whoever writes
+            hb = gcs.recv("HEARTBEAT", 5.0, every=gcs.heartbeat)
+        finally:
+            gcs.close()
+    assert proc.returncode == 143
+    assert "stopped by a signal mid-flight: commanded Hold" in err
+    assert hb.custom_mode == FlightMode.AUTO_LOITER.custom_mode  # Hold, not Offboard

@@ -222,6 +222,9 @@ async def _fly(cfg: FlightConfig, tracker: Tracker, method_name: str,
                 await fc.hold()
                 raise FlightError("aborted by a ground command: holding") from None
             end_action, ended_by = str(cmd), f"ground: {cmd}"
+        except asyncio.CancelledError:  # SIGTERM or Ctrl-C: never leave the FC on a stale setpoint
+            fc.hold_from_thread()
+            raise
         finally:
             flightlog.close()
         stage("end", f"mission done ({ended_by}); end action {end_action}")
