@@ -1,0 +1,37 @@
+"""`python -m sitl.health [--port 18570] [--timeout 3]`: exit 0 if the SITL answers a ground
+station heartbeat with its own within the timeout (a container health check), 1 otherwise."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+
+from pymavlink import mavutil
+
+
+def main(argv: list[str] | None = None) -> int:
+    p = argparse.ArgumentParser(prog="python -m sitl.health", description=__doc__)
+    p.add_argument("--host", default="127.0.0.1")
+    p.add_argument("--port", type=int, default=18570, help="the SITL's GCS link port (18570+i)")
+    p.add_argument("--timeout", type=float, default=3.0)
+    args = p.parse_args(argv)
+    conn = mavutil.mavlink_connection(f"udpout:{args.host}:{args.port}", source_system=254,
+                                      source_component=190, dialect="common")
+    deadline = time.monotonic() + args.timeout
+    try:
+        while time.monotonic() < deadline:
+            conn.mav.heartbeat_send(6, 8, 0, 0, 0)  # MAV_TYPE_GCS, MAV_AUTOPILOT_INVALID
+            msg = conn.recv_match(type="HEARTBEAT", blocking=True, timeout=0.5)
+            if msg is not None and msg.get_srcComponent() == 1:
+                print(f"sitl.health: heartbeat from system {msg.get_srcSystem()}")
+                return 0
+    finally:
+        conn.close()
+    print(f"sitl.health: no heartbeat on {args.host}:{args.port} within {args.timeout:g} s",
+          file=sys.stderr)
+    return 1
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
