@@ -70,6 +70,22 @@ if podman run --rm --entrypoint python localhost/meta-tracking-companion:latest 
   echo "the flight image must not carry torch" >&2; exit 1
 fi
 
+echo "== health check and SIGTERM (sitl image)"
+cid=$(podman run -d localhost/meta-tracking-sitl:latest)
+ok=1
+for _ in $(seq 1 30); do
+  if podman exec "$cid" python -m sitl.health --timeout 1 >/dev/null 2>&1; then ok=0; break; fi
+  sleep 1
+done
+start=$(date +%s.%N)
+podman stop -t 10 "$cid" >/dev/null
+stopped=$(python3 -c "import sys; print(f'{float(sys.argv[2]) - float(sys.argv[1]):.1f}')" \
+  "$start" "$(date +%s.%N)")
+code=$(podman inspect "$cid" --format '{{.State.ExitCode}}')
+podman rm "$cid" >/dev/null
+echo "sitl: heartbeat health check $([ $ok -eq 0 ] && echo passed || echo FAILED); SIGTERM: exit $code after ${stopped} s"
+[ $ok -eq 0 ] && [ "$code" = "0" ] || exit 1
+
 echo "== compose config"
 "$VENV/bin/podman-compose" -f docker/compose.yaml config >/dev/null
 
