@@ -1,10 +1,13 @@
-"""A real MQTT broker on loopback for tests: Debian's mosquitto, started and stopped here."""
+"""A real MQTT broker on loopback for tests, started and stopped here: Debian's mosquitto, or
+amqtt from PyPI where mosquitto is absent (or MQTT_TEST_BROKER=amqtt asks for it)."""
 
 from __future__ import annotations
 
+import os
 import shutil
 import socket
 import subprocess
+import sys
 import time
 from collections.abc import Iterator
 from contextlib import contextmanager
@@ -18,23 +21,31 @@ def free_port() -> int:
         return int(s.getsockname()[1])
 
 
+def mosquitto_exe() -> str | None:
+    exe = shutil.which("mosquitto") or "/usr/sbin/mosquitto"
+    return exe if Path(exe).exists() and os.environ.get("MQTT_TEST_BROKER") != "amqtt" else None
+
+
 @dataclass
 class Broker:
     port: int
     conf: Path
     proc: subprocess.Popen[bytes] | None = None
+    kind: str = "mosquitto"
 
     def start(self) -> None:
-        exe = shutil.which("mosquitto") or "/usr/sbin/mosquitto"
-        self.proc = subprocess.Popen([exe, "-c", str(self.conf)], stdout=subprocess.DEVNULL,
-                                     stderr=subprocess.DEVNULL)
+        if self.kind == "mosquitto":
+            cmd = [str(mosquitto_exe()), "-c", str(self.conf)]
+        else:  # amqtt's console script lives beside this interpreter
+            cmd = [str(Path(sys.executable).with_name("amqtt")), "-c", str(self.conf)]
+        self.proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
         deadline = time.monotonic() + 10
         while time.monotonic() < deadline:
             with socket.socket() as s:
                 if s.connect_ex(("127.0.0.1", self.port)) == 0:
                     return
             time.sleep(0.05)
-        raise RuntimeError(f"mosquitto did not listen on {self.port}")
+        raise RuntimeError(f"{self.kind} did not listen on {self.port}")
 
     def kill(self) -> None:
         if self.proc is not None and self.proc.poll() is None:
@@ -44,12 +55,18 @@ class Broker:
 
 @contextmanager
 def mosquitto(tmp: Path) -> Iterator[Broker]:
-    if shutil.which("mosquitto") is None and not Path("/usr/sbin/mosquitto").exists():
-        raise RuntimeError("mosquitto is not installed (scripts/test installs Debian's package)")
     port = free_port()
-    conf = tmp / "mosquitto.conf"
-    conf.write_text(f"listener {port} 127.0.0.1\nallow_anonymous true\npersistence false\n")
-    b = Broker(port, conf)
+    if mosquitto_exe() is not None:
+        conf = tmp / "mosquitto.conf"
+        conf.write_text(f"listener {port} 127.0.0.1\nallow_anonymous true\npersistence false\n")
+        b = Broker(port, conf)
+    else:
+        conf = tmp / "amqtt.yaml"
+        conf.write_text(
+            f"listeners:\n  default:\n    type: tcp\n    bind: 127.0.0.1:{port}\n"
+            "plugins:\n  amqtt.plugins.authentication.AnonymousAuthPlugin:\n"
+            "    allow_anonymous: true\n")
+        b = Broker(port, conf, kind="amqtt")
     b.start()
     try:
         yield b
