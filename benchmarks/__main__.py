@@ -22,26 +22,21 @@ from benchmarks import (
 )
 
 
+BENCHES = {"engine": bench_engine, "server": bench_server, "learning": bench_learning,
+           "tracker": bench_tracker, "flight": bench_flight, "mqtt": bench_mqtt}
+
+
 def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(prog="python -m benchmarks", description=__doc__)
     p.add_argument("--quick", action="store_true", help="shorter runs (a smoke test of the benches)")
     p.add_argument("--json", type=Path, default=Path("out/benchmarks.json"))
-    p.add_argument("--only", choices=["engine", "server", "learning", "tracker", "flight", "mqtt"])
+    p.add_argument("--only", choices=list(BENCHES))
     args = p.parse_args(argv)
     print(f"machine: {os.cpu_count()} CPUs, load average {os.getloadavg()[0]:.2f}", flush=True)
     results: dict[str, object] = {}
-    if args.only in (None, "engine"):
-        results["engine"] = bench_engine.run(quick=args.quick)
-    if args.only in (None, "server"):
-        results["server"] = bench_server.run(quick=args.quick)
-    if args.only in (None, "learning"):
-        results["learning"] = bench_learning.run(quick=args.quick)
-    if args.only in (None, "tracker"):
-        results["tracker"] = bench_tracker.run(quick=args.quick)
-    if args.only in (None, "flight"):
-        results["flight"] = bench_flight.run(quick=args.quick)
-    if args.only in (None, "mqtt"):
-        results["mqtt"] = bench_mqtt.run(quick=args.quick)
+    for name, bench in BENCHES.items():
+        if args.only in (None, name):
+            results[name] = bench.run(quick=args.quick)
     args.json.parent.mkdir(parents=True, exist_ok=True)
     args.json.write_text(json.dumps(results, indent=2))
     print(f"wrote {args.json}")
