@@ -21,7 +21,6 @@ from benchmarks import (
     bench_tracker,
 )
 
-
 BENCHES = {"engine": bench_engine, "server": bench_server, "learning": bench_learning,
            "tracker": bench_tracker, "flight": bench_flight, "mqtt": bench_mqtt}
 
