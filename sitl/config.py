@@ -42,12 +42,7 @@ def _number(doc: Located, value: object, *where: str | int, lo: float, hi: float
 def load_sim_config(path: str | Path | None = None, known_messages: frozenset[str] | None = None
                     ) -> SimConfig:
     doc = load_located(path if path is not None else params_dir() / "sim.yaml")
-    d = doc.data
-    if not isinstance(d, dict):
-        raise ParamsError(f"{doc.where()}: expected a mapping")
-    for key in ("physics_rate_hz", "commander_rate_hz", "land_detect_s", "home", "streams"):
-        if key not in d:
-            raise ParamsError(f"{doc.path}: missing key {key!r}")
+    d = doc.mapping("physics_rate_hz", "commander_rate_hz", "land_detect_s", "home", "streams")
     physics = _number(doc, d["physics_rate_hz"], "physics_rate_hz", lo=50, hi=10_000)
     commander = _number(doc, d["commander_rate_hz"], "commander_rate_hz", lo=10, hi=physics)
     if abs(physics / commander - round(physics / commander)) > 1e-9:

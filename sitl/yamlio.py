@@ -33,6 +33,15 @@ class Located:
         dotted = ".".join(str(k) for k in keys) or "<document>"
         return f"{self.path}:{line if line is not None else '?'}: {dotted}"
 
+    def mapping(self, *required: str) -> dict[str, Any]:
+        """The document as a mapping that has every `required` key, or ParamsError."""
+        if not isinstance(self.data, dict):
+            raise ParamsError(f"{self.where()}: expected a mapping")
+        for key in required:
+            if key not in self.data:
+                raise ParamsError(f"{self.path}: missing key {key!r}")
+        return self.data
+
 
 def _walk(node: yaml.Node, prefix: tuple[str | int, ...], out: dict[tuple[str | int, ...], int]) -> None:
     out[prefix] = node.start_mark.line + 1

@@ -117,11 +117,13 @@ def prepare(cfg: FlightConfig) -> tuple[Tracker, str]:
 
 
 async def _stream(fc: FCLink, duration_s: float, dt: float, scale: float,
-                  setpoint: Callable[[float], tuple[Array, Array]]) -> None:
-    """Send setpoint(t) every dt (simulated) for duration_s, on a monotonic deadline."""
+                  setpoint: Callable[[float], tuple[Array, Array]],
+                  until: Callable[[], bool] = lambda: False) -> None:
+    """Send setpoint(t) every dt (simulated) for duration_s, or until `until()` holds, on a
+    monotonic deadline."""
     start = time.monotonic()
     k = 0
-    while k * dt <= duration_s:
+    while k * dt <= duration_s and not until():
         r, r_v = setpoint(k * dt)
         await fc.send(r, r_v)
         k += 1
@@ -131,16 +133,15 @@ async def _stream(fc: FCLink, duration_s: float, dt: float, scale: float,
 async def _settle(fc: FCLink, start: Array, dt: float, scale: float) -> None:
     """Hold the start until the vehicle is still there for half a second (at most SETTLE_MAX_S):
     the mission's first second then begins from rest, as it was planned."""
-    begin = time.monotonic()
-    still = 0.0
-    k = 0
-    while k * dt < SETTLE_MAX_S and still < 0.5:
-        await fc.send(start, np.zeros(3))
+    still = {"s": 0.0}
+
+    def settled() -> bool:
         near = np.linalg.norm(fc.cells.position - start) < SETTLED_M
         slow = np.linalg.norm(fc.cells.velocity) < SETTLED_M_S
-        still = still + dt if near and slow else 0.0
-        k += 1
-        await asyncio.sleep(max(0.0, begin + k * dt / scale - time.monotonic()))
+        still["s"] = still["s"] + dt if near and slow else 0.0
+        return still["s"] >= 0.5
+
+    await _stream(fc, SETTLE_MAX_S, dt, scale, lambda _t: (start, np.zeros(3)), until=settled)
 
 
 async def fly(cfg: FlightConfig, progress: Callable[[str], None] | None = None) -> FlightResult:

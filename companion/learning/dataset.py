@@ -55,12 +55,7 @@ class DatasetSpec:
 
 def load_spec(path: str | Path, root: Path | None = None) -> DatasetSpec:
     doc = load_located(path)
-    d = doc.data
-    if not isinstance(d, dict):
-        raise ParamsError(f"{doc.where()}: expected a mapping")
-    for key in ("name", "vehicle", "fc", "setpoint_rate_hz", "trajectories"):
-        if key not in d:
-            raise ParamsError(f"{doc.path}: missing key {key!r}")
+    d = doc.mapping("name", "vehicle", "fc", "setpoint_rate_hz", "trajectories")
     if ("tasks" in d) == ("random_tasks" in d):
         raise ParamsError(f"{doc.path}: give exactly one of tasks (a list) or random_tasks")
     base = root or Path(path).resolve().parents[2]  # params/datasets/x.yaml -> repository

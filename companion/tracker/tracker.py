@@ -141,12 +141,13 @@ class Tracker:
         a = (v - self._v_prev) / self.dt if self._v_prev is not None else np.zeros(3)
         if self._sent is not None:
             self._record(p, v)
-            if self._model_broke and self.method.monitor is not None:
+            monitor = self.method.monitor
+            if monitor is not None and self._model_broke:
                 self._valid = False  # a NaN or absurd prediction is a wrong one: relearn
-            elif not np.isnan(self._validation).any() and self.method.monitor is not None:
+            elif monitor is not None and not np.isnan(self._validation).any():
                 miss = np.abs(self._validation - p)  # max first: a wild model's square overflows
-                delta = self.method.monitor.delta_m
-                self._valid = bool(miss.max() <= delta and miss @ miss <= delta * delta)
+                self._valid = bool(miss.max() <= monitor.delta_m
+                                   and miss @ miss <= monitor.delta_m ** 2)
         self._p, self._v, self._a, self._v_prev = p, v, a, v
         # searched around the progress along the path, not the clock: a lagging vehicle stays
         # matched to its own pass on a path that loops back
