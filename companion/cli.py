@@ -67,6 +67,22 @@ def build_parser() -> argparse.ArgumentParser:
     u.add_argument("--workers", type=int, default=2)
     u.add_argument("--out", type=Path, help="default params/tuned-gains.yaml")
 
+    sw = sub.add_parser("sweep", help="Monte-Carlo closed-loop runs over a grid of drawn faults, "
+                        "missions, FC profiles and variants (process pool or Ray); resumable",
+                        description="Fly every run of a grid file (params/sweeps/*.yaml) in the "
+                        "SITL batch mode and write one row per run to DIR/runs.parquet (or .csv), "
+                        "a summary per fault family and variant (DIR/summary.md, .json) and the "
+                        "distributions (DIR/plots/). Interrupted, the same command resumes.")
+    sw.add_argument("--grid", type=Path, required=True, help="the grid file")
+    sw.add_argument("--out", type=Path, required=True, help="the sweep's directory")
+    sw.add_argument("--workers", type=int, help="processes, or Ray CPUs with --ray local "
+                    "(default: one per CPU)")
+    sw.add_argument("--ray", metavar="ADDRESS", help="run on Ray: `local` starts a Ray instance "
+                    "on this machine; else a cluster address for ray.init (auto, ray://HOST:10001)")
+    sw.add_argument("--format", choices=["parquet", "csv"], help="the table format (default "
+                    "parquet if pyarrow is installed, else csv)")
+    sw.add_argument("--no-plots", action="store_true", help="skip the distribution figures")
+
     mi = sub.add_parser("mission", help="check, plot or describe mission files")
     mi_sub = mi.add_subparsers(dest="mission_command", required=True)
     mc = mi_sub.add_parser("check", help="validate a mission (YAML or QGroundControl .plan)")
@@ -206,6 +222,31 @@ def _eval(args: argparse.Namespace) -> int:
     return 0
 
 
+def _sweep(args: argparse.Namespace) -> int:
+    import signal
+
+    from companion.sweep.run import SweepError, sweep
+    from companion.sweep.summary import format_summary
+
+    # SIGTERM (a batch scheduler's stop) ends the sweep as Ctrl-C does: the chunks written stay
+    signal.signal(signal.SIGTERM, signal.default_int_handler)
+    try:
+        r = sweep(args.grid, args.out, workers=args.workers, ray_address=args.ray,
+                  fmt=args.format, plots=not args.no_plots,
+                  progress=lambda s: print(s, flush=True))
+    except KeyboardInterrupt:
+        print(f"companion: sweep interrupted; the chunks finished are kept in {args.out}/chunks: "
+              "run the same command again to resume", file=sys.stderr)
+        return 130
+    except SweepError as exc:
+        print(f"companion: {exc}", file=sys.stderr)
+        return 2
+    print(format_summary(r.stats, f"Sweep {r.plan.name}: {len(r.rows)} runs"))
+    print(f"companion: {r.flown} chunks flown in {r.seconds:.1f} s ({r.runs_per_s:.1f} runs/s), "
+          f"{r.resumed} resumed; wrote {r.table}, {r.out / 'summary.md'}")
+    return 0
+
+
 def _tune(args: argparse.Namespace) -> int:
     from companion.config import tuned_gains_path
     from companion.evaluation.tuning import load_tuning_set, tune, write_tuned
@@ -313,8 +354,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     logging.basicConfig(level=args.log_level, stream=sys.stderr,
                         format="%(asctime)s %(levelname)s %(name)s: %(message)s")
     handlers = {"dataset": _dataset, "train": _train, "predict-report": _report, "models": _models,
-                "eval": _eval, "tune": _tune, "mission": _mission, "fly": _fly, "demo": _demo,
-                "report": _flight_report}
+                "eval": _eval, "sweep": _sweep, "tune": _tune, "mission": _mission, "fly": _fly,
+                "demo": _demo, "report": _flight_report}
     try:
         return handlers[args.command](args)
     except ModuleNotFoundError as exc:

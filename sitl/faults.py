@@ -223,6 +223,20 @@ def fault_from_mapping(values: Mapping[str, Any], where: str) -> Fault:
         raise ParamsError(f"{where}: {exc}") from None
 
 
+def fault_spec(fault: Fault) -> str:
+    """The fault as `sitl run --fault` takes it (parse_fault_spec's inverse), defaults left out:
+    `thrust_loss:rotor=4,efficiency=0.62,onset_s=1.5`."""
+    parts = []
+    timing = ("onset_s", "ramp_s")
+    fields = sorted(dataclasses.fields(fault), key=lambda f: f.name in timing)  # timing last
+    for f in fields:
+        value = getattr(fault, f.name)
+        if f.default is not dataclasses.MISSING and value == f.default:
+            continue
+        parts.append(f"{f.name}={value!r}")  # repr: the shortest text that reads back exactly
+    return f"{fault.kind}:{','.join(parts)}"
+
+
 def parse_fault_spec(spec: str) -> Fault:
     """`thrust_loss:rotor=3,efficiency=0.7,onset_s=4` -> ThrustLoss(...) (the CLI's --fault)."""
     kind, _, rest = spec.partition(":")

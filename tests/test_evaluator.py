@@ -10,11 +10,10 @@ from pathlib import Path
 import pytest
 
 from companion.evaluation.evaluate import JSON_KEYS, Row, evaluate, write_json
+from companion.evaluation.holdout import same_fault, training_faults
 from companion.evaluation.tuning import load_tuning_set
-from companion.learning.dataset import load_spec
-from companion.learning.shipped import shipped_models
 from companion.scenarios import load_scenarios
-from sitl.faults import AttitudeBias, ThrustLoss
+from sitl.faults import ThrustLoss
 
 VARIANTS = ("baseline", "no_predictor", "paper", "best")
 
@@ -56,18 +55,9 @@ def test_json_has_exactly_the_published_keys(small_eval: list[Row], tmp_path: Pa
         assert isinstance(row["avg_dev_cm"], float)
 
 
-def _same_fault(a: object, b: object, tol: float) -> bool:
-    if isinstance(a, ThrustLoss) and isinstance(b, ThrustLoss):
-        return a.rotor == b.rotor and abs(a.efficiency - b.efficiency) <= tol
-    if isinstance(a, AttitudeBias) and isinstance(b, AttitudeBias):
-        return abs(a.roll_rad - b.roll_rad) <= tol and abs(a.pitch_rad - b.pitch_rad) <= tol
-    return False
-
-
 def test_test_faults_are_held_out_of_training_and_tuning() -> None:
     tests = [f for s in load_scenarios() for f in s.faults]
-    specs = {m.dataset for m in shipped_models()}
-    training = [f for spec in specs for t in load_spec(spec).tasks for f in t.faults]
+    training = list(training_faults())
     tuning = [f for fl in load_tuning_set().flights for f in fl.faults]
     assert training
     assert tuning
@@ -77,7 +67,7 @@ def test_test_faults_are_held_out_of_training_and_tuning() -> None:
     for test_fault in tests:
         for f in training + tuning:
             # not equal (the paper itself trains on -0.18 rad and tests -0.17 rad)
-            assert not _same_fault(test_fault, f, 0.005), (test_fault, f)
+            assert not same_fault(test_fault, f), (test_fault, f)
 
 
 def run_cli(*args: str) -> subprocess.CompletedProcess[str]:

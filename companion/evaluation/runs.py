@@ -71,6 +71,24 @@ class _Driver:
     relearn_at: list[int] = field(default_factory=list)
 
 
+@dataclass(frozen=True)
+class RowSpec:
+    """One vehicle of a batched engine: a flight flown under a variant from a start."""
+
+    flight: Flight
+    variant: Variant
+    method: Method
+    start: Array  # (3,) m, NED
+    seed: int  # the variant's own randomness (random_init)
+    index: int  # the run's number among its flight's perturbed starts
+
+
+def perturbed_starts(traj: Trajectory, runs: int, perturb_m: float, seed: int) -> Array:
+    """`runs` starts about the trajectory's first point, normal with perturb_m per axis (m)."""
+    rng = np.random.default_rng(seed)
+    return np.asarray(traj.position(0.0)[None] + rng.normal(0.0, perturb_m, (runs, 3)))
+
+
 def fly_variants(flight: Flight, fc: str, variants: list[tuple[Variant, Method]], *,
                  cfg: TrackerConfig, models: Models, runs: int = 8, perturb_m: float = 0.001,
                  seed: int = 0, hold_s: float = 1.0, vehicle: str = "hummingbird") -> list[Run]:
@@ -79,21 +97,30 @@ def fly_variants(flight: Flight, fc: str, variants: list[tuple[Variant, Method]]
     The perturbation (about perturb_m per axis, normal) is the same for every variant, so that
     the variants are compared on the same eight starts.
     """
-    traj = flight.trajectory
-    rng = np.random.default_rng(seed)
-    offsets = rng.normal(0.0, perturb_m, (runs, 3))
-    n_rows = len(variants) * runs
-    starts = traj.position(0.0)[None] + np.tile(offsets, (len(variants), 1))
-    engine: Engine = make_engine([flight.faults] * n_rows, vehicle=vehicle, fc=fc, start=starts)
+    starts = perturbed_starts(flight.trajectory, runs, perturb_m, seed)
+    specs = [RowSpec(flight, v, method, starts[i], seed + i, i)
+             for v, method in variants for i in range(runs)]
+    return fly_rows(specs, fc, cfg=cfg, models=models, hold_s=hold_s, vehicle=vehicle)
+
+
+def fly_rows(specs: list[RowSpec], fc: str, *, cfg: TrackerConfig, models: Models,
+             hold_s: float = 1.0, vehicle: str = "hummingbird") -> list[Run]:
+    """Fly every spec as one row of one batched engine, each steered by its own Tracker.
+
+    The engine flies the longest trajectory plus hold_s; rows whose trajectory is shorter hold
+    its end (their metrics then include that hover: batch flights of one duration together).
+    """
+    n_rows = len(specs)
+    engine: Engine = make_engine([s.flight.faults for s in specs], vehicle=vehicle, fc=fc,
+                                 start=np.array([s.start for s in specs]))
     n_sub = substeps(engine, cfg.rate_hz)
     drivers = []
-    for j, (v, method) in enumerate(variants):
-        for i in range(runs):
-            row = j * runs + i
-            tr = build_tracker(v, method, cfg, traj, family=flight.family, fc=fc,
-                               correct_z=flight.correct_z, models=models, engine=engine,
-                               row=row, substeps=n_sub, seed=seed + i)
-            drivers.append(_Driver(v, tr))
+    for row, s in enumerate(specs):
+        fl = s.flight
+        tr = build_tracker(s.variant, s.method, cfg, fl.trajectory, family=fl.family, fc=fc,
+                           correct_z=fl.correct_z, models=models, engine=engine, row=row,
+                           substeps=n_sub, seed=s.seed)
+        drivers.append(_Driver(s.variant, tr))
 
     def steer(k: int, e: Engine) -> Setpoints:
         pos, vel = e.position, e.velocity
@@ -112,13 +139,14 @@ def fly_variants(flight: Flight, fc: str, variants: list[tuple[Variant, Method]]
             r[row], rv[row] = cmd.r, cmd.r_v
         return Setpoints(position=r, velocity=rv)
 
-    h = fly(engine, steer, duration_s=traj.duration + hold_s, setpoint_rate_hz=cfg.rate_hz)
+    duration = max(s.flight.trajectory.duration for s in specs) + hold_s
+    h = fly(engine, steer, duration_s=duration, setpoint_rate_hz=cfg.rate_hz)
     out = []
     for row, drv in enumerate(drivers):
         cmds = drv.commands
         tr = drv.tracker
         x_train = h.position[tr.training_steps, row] if len(tr.training_steps) else None
-        out.append(Run(drv.variant.name, row % runs, h.t, h.position[:, row], h.velocity[:, row],
+        out.append(Run(drv.variant.name, specs[row].index, h.t, h.position[:, row], h.velocity[:, row],
                        np.array([c.r for c in cmds]), np.array([c.r_v for c in cmds]),
                        np.array([c.c for c in cmds]),
                        np.array([c.prediction for c in cmds]),

@@ -1,0 +1,175 @@
+"""`companion sweep`: a grid's chunks on a local process pool or a Ray cluster, resumable.
+
+The driver alone writes: each finished chunk to DIR/chunks/<id>.<fmt> (atomically), so that an
+interrupted sweep, run again with the same command, flies only the chunks it has not got. The
+plan's fingerprint is kept in DIR/sweep.json: a changed grid is refused, never mixed in. At the
+end the rows go to DIR/runs.<fmt> in the plan's order (whatever order the chunks finished in),
+the summary to DIR/summary.md and summary.json, the distributions to DIR/plots/.
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+import multiprocessing
+import os
+import signal
+import time
+from collections.abc import Callable, Iterator
+from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from companion.sweep.grid import Chunk, Plan, load_plan
+from companion.sweep.summary import Stat, plot_distributions, summarize, write_summary
+from companion.sweep.table import have_parquet, read_rows, suffix, write_rows
+from companion.sweep.work import COLUMNS, run_chunk
+
+Row = dict[str, Any]
+Progress = Callable[[str], None]
+
+
+class SweepError(RuntimeError):
+    """The sweep cannot go on as asked (another sweep in DIR, Ray missing or unreachable)."""
+
+
+@dataclass(frozen=True)
+class SweepResult:
+    plan: Plan
+    out: Path
+    table: Path
+    rows: list[Row]
+    stats: list[Stat]
+    resumed: int  # chunks found done in DIR before this call
+    flown: int  # chunks flown by this call
+    runs_flown: int  # their runs
+    seconds: float  # wall time of the flying
+
+    @property
+    def runs_per_s(self) -> float:
+        return self.runs_flown / self.seconds if self.seconds > 0 else 0.0
+
+
+def columns(plan: Plan) -> tuple[list[str], dict[str, type]]:
+    types = dict(COLUMNS) | dict.fromkeys(plan.param_columns, float)
+    return list(types), types
+
+
+def _manifest(plan: Plan, out: Path, fmt: str | None) -> str:
+    path = out / "sweep.json"
+    if path.exists():
+        m = json.loads(path.read_text())
+        if m.get("fingerprint") != plan.fingerprint:
+            raise SweepError(f"{out} holds another sweep ({m.get('name')!r}, grid {m.get('grid')}, "
+                             "or the same grid since changed): give another --out, or delete it")
+        if fmt is not None and fmt != m["format"]:
+            raise SweepError(f"{out} was started with --format {m['format']}; resume it with that")
+        return str(m["format"])
+    chosen = fmt or ("parquet" if have_parquet() else "csv")
+    suffix(chosen)
+    out.mkdir(parents=True, exist_ok=True)
+    path.write_text(json.dumps({"name": plan.name, "grid": str(plan.path), "fingerprint":
+                                plan.fingerprint, "format": chosen, "chunks": len(plan.chunks),
+                                "runs": plan.runs}, indent=1) + "\n")
+    return chosen
+
+
+def sweep(grid: str | Path, out: str | Path, *, workers: int | None = None,
+          ray_address: str | None = None, fmt: str | None = None, plots: bool = True,
+          progress: Progress | None = print) -> SweepResult:
+    """Fly every chunk of the grid not already in `out`, then write the table and the summary.
+
+    ray_address: None for the local process pool; "local" to start a Ray instance for this sweep
+    on this machine (workers CPUs); anything else is handed to ray.init(address=...), e.g.
+    "auto" or "ray://head:10001".
+    """
+    plan = load_plan(grid)
+    out_dir = Path(out)
+    fmt = _manifest(plan, out_dir, fmt)
+    ext = suffix(fmt)
+    names, types = columns(plan)
+    chunk_dir = out_dir / "chunks"
+    todo = [c for c in plan.chunks if not (chunk_dir / f"{c.id}{ext}").exists()]
+    resumed = len(plan.chunks) - len(todo)
+    say = progress or (lambda _: None)
+    n_workers = max(1, workers or os.cpu_count() or 1)
+    engine = "Ray" if ray_address else (f"{n_workers} processes" if n_workers > 1 else "1 process")
+    say(f"sweep {plan.name}: {len(plan.chunks)} chunks, {plan.runs} runs "
+        f"({plan.rejected} draws redrawn off training faults) on {engine}"
+        + (f"; resuming, {resumed} chunks already done" if resumed else ""))
+    start = time.perf_counter()
+    done = runs_flown = 0
+    runner = _ray if ray_address else (_pool if n_workers > 1 else _inline)
+    for chunk, rows in runner(todo, plan, n_workers, ray_address):
+        write_rows(rows, names, types, chunk_dir / f"{chunk.id}{ext}")
+        done += 1
+        runs_flown += len(rows)
+        say(f"  [{resumed + done}/{len(plan.chunks)}] {chunk.id}: {len(rows)} runs, "
+            f"{time.perf_counter() - start:.1f} s")
+    seconds = time.perf_counter() - start
+    rows = [r for c in plan.chunks for r in read_rows(chunk_dir / f"{c.id}{ext}", types)]
+    table = out_dir / f"runs{ext}"
+    write_rows(rows, names, types, table)
+    stats = summarize(rows)
+    write_summary(stats, f"Sweep {plan.name}: {len(rows)} runs", out_dir)
+    if plots:
+        plot_distributions(rows, out_dir / "plots")
+    return SweepResult(plan, out_dir, table, rows, stats, resumed, done, runs_flown, seconds)
+
+
+Results = Iterator[tuple[Chunk, list[Row]]]
+
+
+def _inline(todo: list[Chunk], plan: Plan, _workers: int, _address: str | None) -> Results:
+    for c in todo:
+        yield c, run_chunk(c, plan.name, plan.param_columns)
+
+
+def _worker_signals() -> None:
+    # Ctrl-C reaches the whole process group: the driver alone handles it, and ends the workers
+    # (SIGTERM back to its default: the driver's handler, inherited at the fork, raises).
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)
+
+
+def _pool(todo: list[Chunk], plan: Plan, workers: int, _address: str | None) -> Results:
+    pool = ProcessPoolExecutor(max_workers=workers, initializer=_worker_signals)
+    pending: dict[Future[list[Row]], Chunk] = {}
+    try:
+        pending = {pool.submit(run_chunk, c, plan.name, plan.param_columns): c for c in todo}
+        while pending:
+            finished, _ = wait(pending, return_when=FIRST_COMPLETED)
+            for f in finished:
+                yield pending.pop(f), f.result()
+    finally:
+        pool.shutdown(wait=not pending, cancel_futures=True)
+        if pending:  # interrupted or failed: the chunks in flight are lost either way
+            for p in multiprocessing.active_children():
+                p.terminate()
+
+
+def _ray(todo: list[Chunk], plan: Plan, workers: int, address: str | None) -> Results:
+    try:
+        import ray  # noqa: PLC0415 - optional: pip install 'meta-tracking[sweep]'
+    except ImportError:
+        raise SweepError("--ray needs Ray: pip install 'meta-tracking[sweep]'") from None
+    try:
+        if address == "local":
+            ray.init(num_cpus=workers, include_dashboard=False, logging_level=logging.WARNING)
+        else:
+            ray.init(address=address, logging_level=logging.WARNING)
+    except (ConnectionError, RuntimeError, ValueError) as exc:
+        raise SweepError(f"cannot reach the Ray cluster at {address!r}: {exc}") from None
+    pending: dict[Any, Chunk] = {}
+    try:
+        remote = ray.remote(num_cpus=1)(run_chunk)
+        pending = {remote.remote(c, plan.name, plan.param_columns): c for c in todo}
+        while pending:
+            ready, _ = ray.wait(list(pending), num_returns=1)
+            for ref in ready:
+                yield pending.pop(ref), ray.get(ref)
+    finally:
+        for ref in pending:
+            ray.cancel(ref, force=True)
+        ray.shutdown()

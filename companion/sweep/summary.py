@@ -1,0 +1,123 @@
+"""The sweep's summary: per fault family and variant (over all FC profiles, and per profile),
+the median, 90th and 99th percentile of the average and the largest path deviation, the
+divergence rate and how often a variant did worse than no correction; and the distributions."""
+
+from __future__ import annotations
+
+import json
+import math
+from collections.abc import Sequence
+from dataclasses import asdict, dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from companion.figures import save_figure
+
+Row = dict[str, Any]
+ALL = "all"
+
+
+@dataclass(frozen=True)
+class Stat:
+    family: str
+    fc: str  # a profile, or "all"
+    variant: str
+    runs: int
+    avg_p50: float  # cm, path deviation averaged over a run
+    avg_p90: float
+    avg_p99: float
+    max_p50: float  # cm, the run's largest path deviation
+    max_p90: float
+    max_p99: float
+    diverged: float  # fraction of runs still off the path at the end (final_dev_cm > diverged_cm) or NaN
+    worse_than_baseline: float  # fraction of runs with a larger average than uncorrected (NaN: not flown)
+    relearns_p50: float
+
+
+def _pct(values: list[float], q: float) -> float:
+    # a NaN state (a vehicle that blew up) counts as an infinitely bad run, not as a missing one
+    a = np.array([v if math.isfinite(v) else math.inf for v in values])
+    return float(np.percentile(a, q, )) if a.size else math.nan
+
+
+def _stat(family: str, fc: str, variant: str, rows: list[Row]) -> Stat:
+    avg = [r["avg_dev_cm"] for r in rows]
+    mx = [r["max_dev_cm"] for r in rows]
+    ratios = [r["ratio_to_baseline"] for r in rows if math.isfinite(r["ratio_to_baseline"])]
+    worse = float(np.mean([x > 1.0 for x in ratios])) if ratios and variant != "baseline" else math.nan
+    return Stat(family, fc, variant, len(rows), _pct(avg, 50), _pct(avg, 90), _pct(avg, 99),
+                _pct(mx, 50), _pct(mx, 90), _pct(mx, 99),
+                float(np.mean([r["diverged"] for r in rows])), worse,
+                float(np.median([r["relearns"] for r in rows])))
+
+
+def summarize(rows: Sequence[Row]) -> list[Stat]:
+    """One Stat per (family, variant) over all profiles, then per (family, profile, variant)."""
+    families = list(dict.fromkeys(r["family"] for r in rows))
+    fcs = list(dict.fromkeys(r["fc"] for r in rows))
+    variants = list(dict.fromkeys(r["variant"] for r in rows))
+    out = []
+    for fc in [ALL, *fcs] if len(fcs) > 1 else fcs:
+        for fam in families:
+            for v in variants:
+                mine = [r for r in rows if r["family"] == fam and r["variant"] == v
+                        and (fc == ALL or r["fc"] == fc)]
+                if mine:
+                    out.append(_stat(fam, fc, v, mine))
+    return out
+
+
+def format_summary(stats: Sequence[Stat], title: str) -> str:
+    head = ("| family | fc | variant | runs | avg p50 | avg p90 | avg p99 | max p50 | max p90 | "
+            "max p99 | diverged | worse than baseline | relearns p50 |")
+    lines = [f"# {title}", "", "Path deviation in cm: per run its average (avg) and its largest "
+             "value (max); percentiles over runs.", "", head, "|" + "---|" * 13]
+    for s in stats:
+        worse = "" if math.isnan(s.worse_than_baseline) else f"{100 * s.worse_than_baseline:.1f} %"
+        lines.append(f"| {s.family} | {s.fc} | {s.variant} | {s.runs} | {s.avg_p50:.2f} | "
+                     f"{s.avg_p90:.2f} | {s.avg_p99:.2f} | {s.max_p50:.2f} | {s.max_p90:.2f} | "
+                     f"{s.max_p99:.2f} | {100 * s.diverged:.1f} % | {worse} | {s.relearns_p50:g} |")
+    return "\n".join(lines) + "\n"
+
+
+def write_summary(stats: Sequence[Stat], title: str, out: Path) -> None:
+    (out / "summary.md").write_text(format_summary(stats, title))
+    doc = {"summary": [{k: (None if isinstance(v, float) and not math.isfinite(v) else v)
+                        for k, v in asdict(s).items()} for s in stats]}
+    (out / "summary.json").write_text(json.dumps(doc, indent=1) + "\n")
+
+
+def plot_distributions(rows: Sequence[Row], out: Path) -> list[Path]:
+    """Per family: the distribution (ECDF over runs) of the average and the largest deviation of
+    every variant, one line style per FC profile."""
+    import matplotlib  # noqa: PLC0415 - only when figures are asked for
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt  # noqa: PLC0415
+
+    paths = []
+    variants = list(dict.fromkeys(r["variant"] for r in rows))
+    fcs = list(dict.fromkeys(r["fc"] for r in rows))
+    colors = {v: f"C{i}" for i, v in enumerate(variants)}
+    styles = dict(zip(fcs, ["-", "--", ":", "-."], strict=False))
+    for fam in dict.fromkeys(r["family"] for r in rows):
+        fig, axes = plt.subplots(1, 2, figsize=(11, 4.2))
+        for ax, key, label in ((axes[0], "avg_dev_cm", "average path deviation per run (cm)"),
+                               (axes[1], "max_dev_cm", "largest path deviation per run (cm)")):
+            for v in variants:
+                for fc in fcs:
+                    x = np.sort([r[key] for r in rows if r["family"] == fam and r["variant"] == v
+                                 and r["fc"] == fc and math.isfinite(r[key])])
+                    if x.size:
+                        ax.step(x, np.arange(1, x.size + 1) / x.size, where="post",
+                                color=colors[v], linestyle=styles.get(fc, "-"), label=f"{v} ({fc})")
+            ax.set_xscale("log")
+            ax.set_xlabel(label)
+            ax.set_ylabel("fraction of runs")
+            ax.grid(True, which="both", alpha=0.3)
+        axes[1].legend(fontsize=7, loc="lower right")
+        fig.suptitle(f"{fam}: distribution over runs")
+        paths.append(save_figure(fig, out / f"{fam}.png"))
+    return paths
