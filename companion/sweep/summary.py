@@ -37,9 +37,10 @@ class Stat:
 
 
 def _pct(values: list[float], q: float) -> float:
-    # a NaN state (a vehicle that blew up) counts as an infinitely bad run, not as a missing one
-    a = np.array([v if math.isfinite(v) else math.inf for v in values])
-    return float(np.percentile(a, q, )) if a.size else math.nan
+    # A NaN state (a vehicle that blew up) counts as an infinitely bad run, not as a missing one;
+    # the percentile is always one run's own value (the next one up), never interpolated.
+    a = np.sort([v if math.isfinite(v) else math.inf for v in values])
+    return float(a[math.ceil(q / 100 * (a.size - 1))]) if a.size else math.nan
 
 
 def _stat(family: str, fc: str, variant: str, rows: list[Row]) -> Stat:

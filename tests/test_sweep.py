@@ -1,0 +1,202 @@
+"""`companion sweep`: the grid's plan, the rows, Ray against the process pool, resuming."""
+
+from __future__ import annotations
+
+import math
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+from typing import Any
+
+import pytest
+
+from companion.evaluation.holdout import trained_on
+from companion.sweep.grid import load_plan
+from companion.sweep.run import SweepError, columns, sweep
+from companion.sweep.summary import summarize
+from companion.sweep.table import read_rows, write_rows
+from companion.sweep.work import TIMING_COLUMNS
+from companion.yamlfile import FileError
+
+REPO = Path(__file__).resolve().parents[1]
+GRID = """\
+name: tiny
+seed: 3
+variants: [baseline, no_predictor, paper]
+fc: [pd]
+draws: 3
+batch: 1
+families:
+  thrust:
+    missions: [missions/paper-slalom.yaml]
+    faults:
+      - {kind: thrust_loss, paper_propeller: 4, efficiency: {uniform: [0.55, 0.8]},
+         onset_s: {choice: [0.0, 2.0]}}
+  bias:
+    missions: [missions/line-0.5.yaml]
+    correct_z: false
+    faults:
+      - {kind: attitude_bias, roll_rad: {uniform: [-0.19, -0.12]}}
+"""
+
+
+def grid_file(tmp: Path, text: str = GRID) -> Path:
+    p = tmp / "grid.yaml"
+    p.write_text(text)
+    return p
+
+
+def comparable(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
+    """Rows without the measured compute times, NaN made comparable."""
+    return [{k: (None if isinstance(v, float) and math.isnan(v) else v) for k, v in r.items()
+             if k not in TIMING_COLUMNS} for r in rows]
+
+
+def run_cli(*args: str) -> subprocess.CompletedProcess[str]:
+    return subprocess.run([sys.executable, "-m", "companion", "sweep", *args], capture_output=True,
+                          text=True, timeout=600, check=False, cwd=REPO)
+
+
+@pytest.fixture(scope="module")
+def pool_rows(tmp_path_factory: pytest.TempPathFactory) -> list[dict[str, Any]]:
+    tmp = tmp_path_factory.mktemp("pool")
+    r = sweep(grid_file(tmp), tmp / "out", workers=2, plots=False, progress=None)
+    assert (tmp / "out" / "summary.md").exists()
+    return r.rows
+
+
+def test_plan_is_deterministic_and_held_out(tmp_path: Path) -> None:
+    a, b = load_plan(grid_file(tmp_path)), load_plan(grid_file(tmp_path))
+    assert a.fingerprint == b.fingerprint
+    assert [c.id for c in a.chunks] == [c.id for c in b.chunks]
+    assert len(a.chunks) == 6
+    assert a.runs == 18
+    faults = [f for c in a.chunks for case in c.cases for f in case.faults]
+    assert len({str(f) for f in faults}) == 6  # six different draws
+    assert all(trained_on(f) is None for f in faults)
+    other = load_plan(grid_file(tmp_path, GRID.replace("seed: 3", "seed: 4")))
+    assert other.fingerprint != a.fingerprint
+
+
+def test_one_row_per_run(pool_rows: list[dict[str, Any]]) -> None:
+    assert len(pool_rows) == 18
+    assert [r["variant"] for r in pool_rows[:3]] == ["baseline", "no_predictor", "paper"]
+    for r in pool_rows:
+        if r["variant"] == "baseline":
+            assert r["ratio_to_baseline"] == 1.0
+            assert r["relearns"] == 0
+        assert 0 < r["avg_dev_cm"] <= r["max_dev_cm"]
+        assert r["faults"].startswith(("thrust_loss:rotor=4,", "attitude_bias:roll_rad=-0.1"))
+    # a correction that works: every no_predictor run well below its uncorrected twin
+    assert all(r["ratio_to_baseline"] < 0.5 for r in pool_rows if r["variant"] == "no_predictor")
+    assert any(r["relearns"] > 0 for r in pool_rows if r["variant"] == "paper")
+    drawn = [r["f0.efficiency"] for r in pool_rows if r["family"] == "thrust"]
+    assert all(0.55 <= e <= 0.8 for e in drawn)
+    assert all(math.isnan(r["f0.efficiency"]) for r in pool_rows if r["family"] == "bias")
+
+
+def test_local_ray_gives_the_same_rows_as_the_pool(tmp_path: Path,
+                                                   pool_rows: list[dict[str, Any]]) -> None:
+    pytest.importorskip("ray")
+    res = run_cli("--grid", str(grid_file(tmp_path)), "--out", str(tmp_path / "out"),
+                  "--ray", "local", "--workers", "2", "--no-plots")
+    assert res.returncode == 0, res.stderr
+    assert "on Ray" in res.stdout
+    _, types = columns(load_plan(grid_file(tmp_path)))
+    rows = read_rows(next((tmp_path / "out").glob("runs.*")), types)
+    assert comparable(rows) == comparable(pool_rows)
+
+
+def test_interrupted_sweep_resumes(tmp_path: Path, pool_rows: list[dict[str, Any]]) -> None:
+    grid, out = grid_file(tmp_path), tmp_path / "out"
+    args = [sys.executable, "-m", "companion", "sweep", "--grid", str(grid), "--out", str(out),
+            "--workers", "1", "--format", "csv", "--no-plots"]
+    proc = subprocess.Popen(args, cwd=REPO, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                            text=True)
+    deadline = time.monotonic() + 120
+    while not list((out / "chunks").glob("*.csv")) and time.monotonic() < deadline:
+        time.sleep(0.05)
+    proc.send_signal(signal.SIGINT)
+    _, err = proc.communicate(timeout=60)
+    assert proc.returncode == 130, err
+    assert "run the same command again to resume" in err
+    done = len(list((out / "chunks").glob("*.csv")))
+    assert 1 <= done < 6
+    again = subprocess.run(args, cwd=REPO, capture_output=True, text=True, timeout=600, check=False)
+    assert again.returncode == 0, again.stderr
+    assert f"resuming, {done} chunks already done" in again.stdout
+    assert f"{6 - done} chunks flown" in again.stdout
+    _, types = columns(load_plan(grid))
+    assert comparable(read_rows(out / "runs.csv", types)) == comparable(pool_rows)
+
+
+def test_another_grid_in_the_same_directory_is_refused(tmp_path: Path) -> None:
+    out = tmp_path / "out"
+    small = GRID.replace("draws: 3", "draws: 1").replace("[baseline, no_predictor, paper]",
+                                                         "[baseline]")
+    sweep(grid_file(tmp_path, small), out, workers=1, plots=False, progress=None)
+    with pytest.raises(SweepError, match="holds another sweep"):
+        sweep(grid_file(tmp_path, small.replace("seed: 3", "seed: 5")), out, workers=1,
+              plots=False, progress=None)
+
+
+@pytest.mark.parametrize(("edit", "message"), [
+    (("variants: [baseline, no_predictor, paper]", "variants: [baseline, nope]"),
+     r"grid.yaml:3: variants.1: unknown variant 'nope'"),
+    (("uniform: [-0.19, -0.12]", "uniform: [-0.12, -0.19]"),
+     r"grid.yaml:\d+: families.bias.faults.0.roll_rad: range \[-0.12, -0.19\] is empty"),
+    (("paper_propeller: 4, efficiency: {uniform: [0.55, 0.8]}", "paper_propeller: 1, efficiency: 0.6"),
+     r"families.thrust: 1000 draws in a row fell on training faults"),
+    (("missions/line-0.5.yaml", "missions/nowhere.yaml"),
+     r"families.bias.missions.0: no mission file 'missions/nowhere.yaml'"),
+    (("{kind: attitude_bias,", "{kind: attitude_bais,"), r"unknown fault kind 'attitude_bais'"),
+    (("draws: 3", "draws: 0"), r"draws"),
+])
+def test_grid_errors_name_the_place(tmp_path: Path, edit: tuple[str, str], message: str) -> None:
+    assert edit[0] in GRID
+    with pytest.raises(FileError, match=message):
+        load_plan(grid_file(tmp_path, GRID.replace(*edit)))
+
+
+def test_cli_refuses_a_bad_grid_before_flying(tmp_path: Path) -> None:
+    res = run_cli("--grid", str(grid_file(tmp_path, GRID.replace("fc: [pd]", "fc: [pdx]"))),
+                  "--out", str(tmp_path / "out"))
+    assert res.returncode == 2
+    assert "fc.0: FC profile must be pd or px4, got 'pdx'" in res.stderr
+    assert not (tmp_path / "out").exists()
+
+
+def _row(variant: str, avg: float, **kw: Any) -> dict[str, Any]:
+    return {"family": "f", "fc": "pd", "variant": variant, "avg_dev_cm": avg, "max_dev_cm": 2 * avg,
+            "ratio_to_baseline": kw.get("ratio", math.nan), "diverged": kw.get("diverged", False),
+            "relearns": 0}
+
+
+def test_summary_percentiles_and_rates() -> None:
+    rows = [_row("a", float(i), ratio=0.5 if i < 90 else 2.0, diverged=i >= 95) for i in range(100)]
+    rows.append(_row("a", math.nan))  # a vehicle that blew up: the worst run, not a missing one
+    (s,) = summarize(rows)
+    assert s.runs == 101
+    assert s.avg_p50 == pytest.approx(50.0)
+    assert s.avg_p90 == pytest.approx(90.0)
+    assert s.max_p50 == pytest.approx(100.0)
+    assert s.avg_p99 > 98.0
+    assert s.diverged == pytest.approx(5 / 101)
+    assert s.worse_than_baseline == pytest.approx(10 / 100)
+
+
+@pytest.mark.parametrize("fmt", ["csv", "parquet"])
+def test_tables_read_back_exactly(tmp_path: Path, fmt: str) -> None:
+    if fmt == "parquet":
+        pytest.importorskip("pyarrow")
+    types = {"s": str, "i": int, "x": float, "b": bool}
+    rows = [{"s": "a,b;c", "i": 3, "x": 0.1 + 0.2, "b": True},
+            {"s": "", "i": -1, "x": math.nan, "b": False}]
+    path = tmp_path / f"t.{fmt}"
+    write_rows(rows, list(types), types, path)
+    back = read_rows(path, types)
+    assert comparable(back) == comparable(rows)
+    assert back[0]["x"] == 0.1 + 0.2
+    assert not list(tmp_path.glob("*.tmp"))
