@@ -12,16 +12,15 @@ from __future__ import annotations
 
 import asyncio
 import resource
-import signal
 import tempfile
 import time
 from pathlib import Path
 
 import numpy as np
 
-from companion.flight.demo import start_sitl
 from companion.flight.flightlog import read_log
 from companion.flight.fly import FlightConfig, FlightResult, fly
+from companion.flight.sitlproc import SitlProcess
 from companion.mission import load_mission
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -36,7 +35,8 @@ def cpu_s() -> float:
 
 def run(quick: bool = False) -> dict[str, float]:
     mission = load_mission(ROOT / "missions" / "paper-slalom.yaml")
-    proc = start_sitl(SPEED, INSTANCE, ROOT / "params" / "scenarios" / "f1star.yaml")
+    sitl = SitlProcess.start(instance=INSTANCE, speed=SPEED,
+                             scenario=ROOT / "params" / "scenarios" / "f1star.yaml")
     out: dict[str, float] = {}
     print(f"flight over MAVLink, SITL at {SPEED:g}x: the 20 Hz method at 50 Hz of wall time")
     try:
@@ -72,6 +72,5 @@ def run(quick: bool = False) -> dict[str, float]:
                       f"latest step {worst} of {len(c['t'])}",
                       flush=True)
     finally:
-        proc.send_signal(signal.SIGTERM)
-        proc.wait(timeout=15)
+        sitl.stop()
     return out

@@ -6,7 +6,6 @@ from __future__ import annotations
 
 import asyncio
 import json
-import signal
 import tempfile
 import time
 from pathlib import Path
@@ -14,8 +13,8 @@ from pathlib import Path
 import aiomqtt
 import numpy as np
 
-from companion.flight.demo import start_sitl
 from companion.flight.fly import FlightConfig, fly
+from companion.flight.sitlproc import SitlProcess
 from companion.ground.mqtt import GroundLink, MqttConfig
 from companion.mission import load_mission
 from tests.broker import mosquitto
@@ -74,7 +73,8 @@ def run(quick: bool = False) -> dict[str, float]:
         if quick:
             return out
         speed, instance = 2.5, 9
-        proc = start_sitl(speed, instance, ROOT / "params" / "scenarios" / "f1star.yaml")
+        sitl = SitlProcess.start(instance=instance, speed=speed,
+                                 scenario=ROOT / "params" / "scenarios" / "f1star.yaml")
         mission = load_mission(ROOT / "missions" / "paper-slalom.yaml")
         try:
             for label, mqtt in (("without mqtt", None),
@@ -88,6 +88,5 @@ def run(quick: bool = False) -> dict[str, float]:
                 print(f"  flight {label}: setpoint jitter p99 {r.period_jitter_ms_p99:.2f} ms "
                       f"(50 Hz of wall time), {r.mqtt_dropped} dropped", flush=True)
         finally:
-            proc.send_signal(signal.SIGTERM)
-            proc.wait(timeout=15)
+            sitl.stop()
     return out

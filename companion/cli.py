@@ -106,6 +106,7 @@ def build_parser() -> argparse.ArgumentParser:
                    help="simulated seconds per wall second (the SITL's --speed); 1 for real")
     f.add_argument("--allow-uncorrected", action="store_true",
                    help="fly without correction if the model cannot be loaded")
+    f.add_argument("--json", type=Path, help="write the flight's figures here (JSON)")
     f.add_argument("--mqtt", metavar="HOST[:PORT]", help="publish state and events to this broker")
     f.add_argument("--mqtt-prefix", default="meta-tracking", help="topic prefix")
     f.add_argument("--mqtt-commands", action="store_true",
@@ -115,6 +116,26 @@ def build_parser() -> argparse.ArgumentParser:
                    help="environment variable holding the broker password")
     f.add_argument("--mqtt-tls", action="store_true", help="TLS to the broker")
     f.add_argument("--mqtt-ca", help="CA certificate file for TLS")
+
+    fl = sub.add_parser("fleet", help="N SITL+companion pairs on this machine flying a mission "
+                        "at once, in real time", description="Start N `sitl run --instance k` "
+                        "and N `companion fly` processes with their ports (MAVSDK udpin 14540+k), "
+                        "fly them at once and report each vehicle's figures, its companion's "
+                        "setpoint jitter and its SITL's pace.")
+    fl.add_argument("--n", type=int, required=True, help="number of vehicles")
+    fl.add_argument("--mission", type=Path, required=True, help="the mission every vehicle flies")
+    fl.add_argument("--faults", type=Path, help="per-vehicle faults (vehicles: [{faults: [...]}]; "
+                    "cycled); default none")
+    fl.add_argument("--method", default="best", choices=["none", "paper", "best"])
+    fl.add_argument("--fc-profile", default="px4", choices=["px4", "pd"])
+    fl.add_argument("--first-instance", type=int, default=1, help="instance of vehicle 0 "
+                    "(default 1; 10 is skipped: its MAVSDK port is the GCS port 14550)")
+    fl.add_argument("--speed", type=float, default=1.0, help="SITL speed factor (default 1: "
+                    "real time)")
+    fl.add_argument("--out", type=Path, default=Path("out/fleet"), help="logs and figures")
+    fl.add_argument("--mqtt", metavar="HOST[:PORT]", help="each companion publishes here under "
+                    "its vehicle id")
+    fl.add_argument("--mqtt-prefix", default="meta-tracking", help="topic prefix")
 
     dm = sub.add_parser("demo", help="the main job: the bundled SITL under F1*, the paper's "
                         "mission flown uncorrected, with the paper's method and with best")
@@ -326,9 +347,36 @@ def _fly(args: argparse.Namespace) -> int:
     except (asyncio.CancelledError, KeyboardInterrupt):
         print("companion: stopped by a signal mid-flight: commanded Hold", file=sys.stderr)
         return 143
+    if args.json:
+        import dataclasses
+        import json
+
+        args.json.parent.mkdir(parents=True, exist_ok=True)
+        args.json.write_text(json.dumps(dataclasses.asdict(r), default=str, indent=1) + "\n")
     print(f"companion: {mission.name} with {r.method}: average deviation {r.avg_dev_cm:.2f} cm, "
           f"max {r.max_dev_cm:.2f} cm, tracking error {r.track_err_cm:.2f} cm, {r.relearns} "
           f"relearns, setpoint period jitter p99 {r.period_jitter_ms_p99:.2f} ms; log {r.log}")
+    return 0
+
+
+def _fleet(args: argparse.Namespace) -> int:
+    import dataclasses
+    import json
+
+    from companion.fleet import FleetConfig, check_fleet, fly_fleet, format_fleet, load_fleet_faults
+
+    cfg = FleetConfig(n=args.n, mission=args.mission,
+                      faults=load_fleet_faults(args.faults) if args.faults else ((),),
+                      method=args.method, fc_profile=args.fc_profile,
+                      first_instance=args.first_instance, speed=args.speed, out=args.out,
+                      mqtt=args.mqtt, mqtt_prefix=args.mqtt_prefix)
+    results = fly_fleet(cfg, progress=lambda s: print(f"companion {s}", flush=True))
+    print(format_fleet(results))
+    path = args.out / "fleet.json"
+    path.write_text(json.dumps({"vehicles": [dataclasses.asdict(r) for r in results]}, indent=1)
+                    + "\n")
+    print(f"companion: wrote {path}")
+    check_fleet(results)
     return 0
 
 
@@ -355,7 +403,7 @@ def main(argv: Sequence[str] | None = None) -> int:
                         format="%(asctime)s %(levelname)s %(name)s: %(message)s")
     handlers = {"dataset": _dataset, "train": _train, "predict-report": _report, "models": _models,
                 "eval": _eval, "sweep": _sweep, "tune": _tune, "mission": _mission, "fly": _fly,
-                "demo": _demo, "report": _flight_report}
+                "fleet": _fleet, "demo": _demo, "report": _flight_report}
     try:
         return handlers[args.command](args)
     except ModuleNotFoundError as exc:

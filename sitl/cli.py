@@ -97,7 +97,11 @@ async def _serve(o: ServerOptions) -> int:
     if o.tlog is not None:
         print(f"sitl: recording MAVLink to {o.tlog}", flush=True)
     await server.run(stop)
-    print("sitl: stopped", flush=True)
+    # how well it kept its pace (a fleet on one machine reads this): simulated against wall time
+    factor = server.simulated_s / server.wall_s if server.wall_s > 0 else 0.0
+    print(f"sitl: stopped: {server.simulated_s:.1f} s simulated in {server.wall_s:.1f} s of wall "
+          f"time ({factor:.3f}x), lag behind the wall clock at most {1e3 * server.max_lag_s:.1f} "
+          f"ms, {server.clock_resyncs} clock resyncs", flush=True)
     return 0
 
 

@@ -3,16 +3,21 @@ amqtt from PyPI where mosquitto is absent (or MQTT_TEST_BROKER=amqtt asks for it
 
 from __future__ import annotations
 
+import asyncio
+import json
 import os
 import shutil
 import socket
 import subprocess
 import sys
 import time
-from collections.abc import Iterator
-from contextlib import contextmanager
+from collections.abc import AsyncIterator, Iterator
+from contextlib import asynccontextmanager, contextmanager
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
+
+import aiomqtt
 
 
 def free_port() -> int:
@@ -72,3 +77,29 @@ def mosquitto(tmp: Path) -> Iterator[Broker]:
         yield b
     finally:
         b.kill()
+
+
+@asynccontextmanager
+async def listening(port: int, topic: str) -> AsyncIterator[list[tuple[float, str, Any]]]:
+    """Every message on `topic` (wildcards allowed): (arrival time, topic, decoded JSON)."""
+    seen: list[tuple[float, str, Any]] = []
+
+    async def run() -> None:
+        while True:
+            try:
+                async with aiomqtt.Client("127.0.0.1", port, identifier="test-ground") as c:
+                    await c.subscribe(topic, qos=1)
+                    async for m in c.messages:
+                        raw = m.payload
+                        text = raw.decode() if isinstance(raw, bytes | bytearray) else str(raw)
+                        seen.append((time.monotonic(), str(m.topic), json.loads(text)))
+            except aiomqtt.MqttError:
+                await asyncio.sleep(0.2)  # the broker is being restarted
+
+    task = asyncio.create_task(run())
+    await asyncio.sleep(0.3)
+    try:
+        yield seen
+    finally:
+        task.cancel()
+        await asyncio.gather(task, return_exceptions=True)

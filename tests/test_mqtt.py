@@ -5,8 +5,6 @@ from __future__ import annotations
 import asyncio
 import json
 import time
-from collections.abc import AsyncIterator
-from contextlib import asynccontextmanager
 from pathlib import Path
 from typing import Any
 
@@ -16,38 +14,12 @@ import pytest
 from companion.flight.fly import FlightConfig, fly
 from companion.ground.mqtt import GroundLink, MqttConfig
 from companion.mission import load_mission
-from tests.broker import mosquitto
+from tests.broker import listening, mosquitto
 from tests.support import sitl_process
 
 pytestmark = pytest.mark.mavlink
 ROOT = Path(__file__).resolve().parents[1]
 SPEED = 3.0
-
-
-@asynccontextmanager
-async def listening(port: int, topic: str) -> AsyncIterator[list[tuple[float, str, Any]]]:
-    """Every message on `topic` (wildcards allowed): (arrival time, topic, decoded JSON)."""
-    seen: list[tuple[float, str, Any]] = []
-
-    async def run() -> None:
-        while True:
-            try:
-                async with aiomqtt.Client("127.0.0.1", port, identifier="test-ground") as c:
-                    await c.subscribe(topic, qos=1)
-                    async for m in c.messages:
-                        raw = m.payload
-                        text = raw.decode() if isinstance(raw, bytes | bytearray) else str(raw)
-                        seen.append((time.monotonic(), str(m.topic), json.loads(text)))
-            except aiomqtt.MqttError:
-                await asyncio.sleep(0.2)  # the broker is being restarted
-
-    task = asyncio.create_task(run())
-    await asyncio.sleep(0.3)
-    try:
-        yield seen
-    finally:
-        task.cancel()
-        await asyncio.gather(task, return_exceptions=True)
 
 
 async def send_command(port: int, vehicle: str, command: str) -> None:

@@ -8,42 +8,16 @@ companion's clock runs at the same factor, so the demo takes about a minute.
 from __future__ import annotations
 
 import asyncio
-import signal
-import subprocess
-import sys
-import threading
 import time
 from pathlib import Path
 
-from companion.flight.fly import FlightConfig, FlightError, FlightResult, fly
+from companion.flight.fly import FlightConfig, FlightResult, fly
 from companion.flight.report import write_report
+from companion.flight.sitlproc import SitlProcess
 from companion.mission import load_mission
 
 ROOT = Path(__file__).resolve().parents[2]
-READY = "offboard link listening"
 INSTANCE = 7  # away from the default 0, so that a real SITL on 14540 is not disturbed
-
-
-def start_sitl(speed: float, instance: int, scenario: Path) -> subprocess.Popen[str]:
-    cmd = [sys.executable, "-m", "sitl", "run", "--instance", str(instance), "--speed", f"{speed:g}",
-           "--fc", "px4", "--scenario", str(scenario), "--log-level", "WARNING"]
-    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
-    ready = threading.Event()
-    lines: list[str] = []
-
-    def pump() -> None:
-        assert proc.stdout is not None
-        for line in proc.stdout:
-            lines.append(line.rstrip())
-            if READY in line:
-                ready.set()
-        ready.set()
-
-    threading.Thread(target=pump, daemon=True).start()
-    if not ready.wait(120) or proc.poll() is not None:
-        proc.kill()
-        raise FlightError("the bundled SITL did not start:\n" + "\n".join(lines[-20:]))
-    return proc
 
 
 def demo(out: Path, speed: float = 3.0) -> list[FlightResult]:
@@ -51,7 +25,7 @@ def demo(out: Path, speed: float = 3.0) -> list[FlightResult]:
     scenario = ROOT / "params" / "scenarios" / "f1star.yaml"
     print(f"companion demo: starting the bundled SITL (PX4-like controller, fault F1*: 70% thrust "
           f"on the paper's propeller 2) at {speed:g}x", flush=True)
-    proc = start_sitl(speed, INSTANCE, scenario)
+    sitl = SitlProcess.start(instance=INSTANCE, speed=speed, scenario=scenario)
     results = []
     started = time.monotonic()
     try:
@@ -62,11 +36,7 @@ def demo(out: Path, speed: float = 3.0) -> list[FlightResult]:
                                vehicle="hummingbird", fault="F1star", time_scale=speed)
             results.append(asyncio.run(fly(cfg, progress=lambda s: print(f"      {s}", flush=True))))
     finally:
-        proc.send_signal(signal.SIGTERM)
-        try:
-            proc.wait(timeout=15)
-        except subprocess.TimeoutExpired:
-            proc.kill()
+        sitl.stop()
     print(f"\ncompanion demo: {mission.name} under F1* on the PX4-like SITL, over MAVLink "
           f"({time.monotonic() - started:.0f} s)")
     print(f"{'method':<8} {'avg dev cm':>10} {'max dev cm':>10} {'track cm':>9} {'relearns':>8} "

@@ -15,6 +15,7 @@ from __future__ import annotations
 import asyncio
 import gc
 import logging
+import math
 import multiprocessing
 import os
 import threading
@@ -82,6 +83,7 @@ class FlightResult:
     steps: int
     period_jitter_ms_p99: float  # |actual setpoint period - nominal|, wall time
     method: str
+    period_jitter_ms_p50: float = math.nan
     ended_by: str = "mission"  # or "ground: land" / "ground: hold"
     mqtt_dropped: int = 0  # ground messages lost to a full queue while the broker was away
 
@@ -398,4 +400,5 @@ def _result(path: Path, tracker: Tracker, periods: list[float], method: str,
     jitter = np.abs(np.array(periods) - nominal) if periods else np.zeros(1)
     return FlightResult(path, 100 * float(dev.mean()), 100 * float(dev.max()),
                         100 * float(track.mean()), int(np.nansum(cols["relearn"])), int(ok.sum()),
-                        1e3 * float(np.percentile(jitter, 99)), method)
+                        1e3 * float(np.percentile(jitter, 99)), method,
+                        1e3 * float(np.percentile(jitter, 50)))

@@ -115,6 +115,9 @@ class SitlServer:
         self.tlog = TlogWriter(o.tlog) if o.tlog is not None else None
         self.links: dict[str, Link] = {}
         self.clock_resyncs = 0
+        self.max_lag_s = 0.0  # the furthest the simulation fell behind the wall clock
+        self.simulated_s = 0.0  # simulated time served, and the wall time it took
+        self.wall_s = 0.0
         self.started_wall: float | None = None
 
     def _sim_param_hook(self, channel: int) -> Any:
@@ -196,9 +199,13 @@ class SitlServer:
         n_sub = self.config.commander_substeps
         wall0, sim0 = loop.time(), self.engine.t
         speed = self.options.speed
+        start_wall, start_sim = wall0, sim0
         while not stop.is_set():
             self.step(n_sub)
             lag = loop.time() - (wall0 + (self.engine.t - sim0) / speed)
+            self.max_lag_s = max(self.max_lag_s, lag)
+            self.simulated_s = self.engine.t - start_sim
+            self.wall_s = loop.time() - start_wall
             if lag < 0:
                 await asyncio.sleep(-lag)
                 continue
