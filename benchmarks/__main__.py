@@ -14,15 +14,18 @@ from pathlib import Path
 
 from benchmarks import (
     bench_engine,
+    bench_fleet,
     bench_flight,
     bench_learning,
     bench_mqtt,
     bench_server,
+    bench_sweep,
     bench_tracker,
 )
 
 BENCHES = {"engine": bench_engine, "server": bench_server, "learning": bench_learning,
-           "tracker": bench_tracker, "flight": bench_flight, "mqtt": bench_mqtt}
+           "tracker": bench_tracker, "flight": bench_flight, "mqtt": bench_mqtt,
+           "sweep": bench_sweep, "fleet": bench_fleet}
 
 
 def main(argv: list[str] | None = None) -> int:
