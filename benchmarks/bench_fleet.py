@@ -23,7 +23,7 @@ FIRST_INSTANCE = 31  # away from the tests' and the other benches' instances
 
 
 def run(quick: bool = False) -> dict[str, float]:
-    sizes = [1, 2] if quick else [1, 2, 4, 6, 8, 10, 12, 14, 16]
+    sizes = [1, 2] if quick else [1, 2, 4, 6, 7, 8, 10, 12, 14, 16]
     out: dict[str, float] = {}
     sustained = 0
     for n in sizes:

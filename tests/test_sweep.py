@@ -88,6 +88,7 @@ def test_one_row_per_run(pool_rows: list[dict[str, Any]]) -> None:
             assert r["ratio_to_baseline"] == 1.0
             assert r["relearns"] == 0
         assert 0 < r["avg_dev_cm"] <= r["max_dev_cm"]
+        assert r["diverged"] == (r["max_dev_cm"] > 50.0)  # the default corridor
         assert r["faults"].startswith(("thrust_loss:rotor=4,", "attitude_bias:roll_rad=-0.1"))
     # a correction that works: every no_predictor run well below its uncorrected twin
     assert all(r["ratio_to_baseline"] < 0.5 for r in pool_rows if r["variant"] == "no_predictor")

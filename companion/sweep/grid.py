@@ -85,7 +85,7 @@ class _Grid(BaseModel):
     perturb_m: Annotated[float, Field(ge=0.0)] = 0.001
     batch: Annotated[int, Field(ge=1)] = 8
     hold_s: Annotated[float, Field(ge=0.0)] = 1.0
-    diverged_cm: Annotated[float, Field(gt=0.0)] = 10.0  # off the path at the end
+    diverged_cm: Annotated[float, Field(gt=0.0)] = 50.0  # the corridor about the path
     holdout_tolerance: Annotated[float, Field(ge=0.0)] = SAME_FAULT_TOLERANCE
     families: dict[str, _Family] = Field(min_length=1)
 

@@ -31,7 +31,7 @@ class Stat:
     max_p50: float  # cm, the run's largest path deviation
     max_p90: float
     max_p99: float
-    diverged: float  # fraction of runs still off the path at the end (final_dev_cm > diverged_cm) or NaN
+    diverged: float  # fraction of runs that left the diverged_cm corridor or blew up
     worse_than_baseline: float  # fraction of runs with a larger average than uncorrected (NaN: not flown)
     relearns_p50: float
 

@@ -76,10 +76,11 @@ def _run(chunk: Chunk, sweep: str, param_columns: tuple[str, ...]) -> list[Row]:
                         "faults": ";".join(fault_spec(f) for f in case.faults)}
             row.update(m)
             row["ratio_to_baseline"] = m["avg_dev_cm"] / base_avg if base_avg > 0 else math.nan
-            # diverged: blew up, or still off the path once the mission is over (the hold at
-            # the end): a correction that runs away, not the transient a fault's onset causes
+            # diverged: blew up, or left the corridor of diverged_cm about the path at any time
+            # (not the deviation at the end: the PX4-like profile is still settling from the
+            # last turn a second after the mission, 9 cm at the median, with nothing diverging)
             row["diverged"] = bool(not math.isfinite(m["max_dev_cm"])
-                                   or m["final_dev_cm"] > chunk.diverged_cm)
+                                   or m["max_dev_cm"] > chunk.diverged_cm)
             row["relearns"] = len(run.relearn_at)
             row["fallbacks"] = run.fallbacks
             row["step_ms_p99"] = 1e3 * float(np.percentile(run.step_s, 99))

@@ -10,7 +10,7 @@ fc: [pd, px4]
 draws: 100
 starts: 1
 batch: 10
-diverged_cm: 10       # a run diverged if still this far off the path in the hold at the end
+diverged_cm: 50       # a run diverged if it ever left this corridor about the path (or blew up)
 families:
   # F2*-like: the paper's propeller 4 (PX4 motor 4), which no training task touches
   # (extrapolation), at any strength, switching on at once or later, as a step or a ramp
