@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import math
 import signal
+import socket
 import subprocess
 import sys
 import time
@@ -201,3 +202,14 @@ def test_tables_read_back_exactly(tmp_path: Path, fmt: str) -> None:
     assert comparable(back) == comparable(rows)
     assert back[0]["x"] == 0.1 + 0.2
     assert not list(tmp_path.glob("*.tmp"))
+
+
+def test_an_unreachable_ray_cluster_is_a_clear_error(tmp_path: Path) -> None:
+    pytest.importorskip("ray")
+    with socket.socket() as s:  # a port nothing listens on
+        s.bind(("127.0.0.1", 0))
+        port = s.getsockname()[1]
+    res = run_cli("--grid", str(grid_file(tmp_path)), "--out", str(tmp_path / "out"),
+                  "--ray", f"127.0.0.1:{port}", "--no-plots")
+    assert res.returncode == 2
+    assert f"cannot reach the Ray cluster at 127.0.0.1:{port}" in res.stderr

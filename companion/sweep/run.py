@@ -14,6 +14,7 @@ import logging
 import multiprocessing
 import os
 import signal
+import socket
 import time
 from collections.abc import Callable, Iterator
 from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
@@ -121,6 +122,18 @@ def sweep(grid: str | Path, out: str | Path, *, workers: int | None = None,
 Results = Iterator[tuple[Chunk, list[Row]]]
 
 
+def _probe(address: str | None, timeout_s: float = 5.0) -> None:
+    """A HOST:PORT (or ray://HOST:PORT) that nothing listens on fails here, in seconds: ray.init
+    itself keeps retrying an unreachable head for minutes."""
+    host, sep, port = (address or "").removeprefix("ray://").rpartition(":")
+    if not sep or not port.isdigit():
+        return  # "auto" and the like: Ray finds the cluster itself
+    try:
+        socket.create_connection((host or "127.0.0.1", int(port)), timeout=timeout_s).close()
+    except OSError as exc:
+        raise SweepError(f"cannot reach the Ray cluster at {address}: {exc.strerror or exc}") from None
+
+
 def _inline(todo: list[Chunk], plan: Plan, _workers: int, _address: str | None) -> Results:
     for c in todo:
         yield c, run_chunk(c, plan.name, plan.param_columns)
@@ -154,6 +167,8 @@ def _ray(todo: list[Chunk], plan: Plan, workers: int, address: str | None) -> Re
         import ray  # noqa: PLC0415 - optional: pip install 'meta-tracking[sweep]'
     except ImportError:
         raise SweepError("--ray needs Ray: pip install 'meta-tracking[sweep]'") from None
+    if address != "local":
+        _probe(address)
     try:
         if address == "local":
             ray.init(num_cpus=workers, include_dashboard=False, logging_level=logging.WARNING)
