@@ -262,7 +262,7 @@ def _sweep(args: argparse.Namespace) -> int:
     except SweepError as exc:
         print(f"companion: {exc}", file=sys.stderr)
         return 2
-    print(format_summary(r.stats, f"Sweep {r.plan.name}: {len(r.rows)} runs"))
+    print(format_summary(r.stats, f"Sweep {r.plan.name}: {len(r.rows)} runs", r.pairs))
     print(f"companion: {r.flown} chunks flown in {r.seconds:.1f} s ({r.runs_per_s:.1f} runs/s), "
           f"{r.resumed} resumed; wrote {r.table}, {r.out / 'summary.md'}")
     return 0

@@ -65,6 +65,8 @@ class VehicleResult:
     sitl_factor: float  # simulated / wall seconds over the SITL's run
     sitl_max_lag_ms: float
     sitl_resyncs: int
+    companion_cpu: float  # CPU share over the mission (1 = a core)
+    sitl_cpu: float  # CPU share over the SITL's run
     error: str = ""
 
     @property
@@ -189,18 +191,20 @@ def _vehicle_result(vehicle: str, instance: int, faults: Sequence[Fault], code: 
                          fig.get("max_dev_cm", nan), int(fig.get("relearns", 0)),
                          fig.get("period_jitter_ms_p50", nan), fig.get("period_jitter_ms_p99", nan),
                          pace.factor if pace else nan, pace.max_lag_ms if pace else nan,
-                         pace.resyncs if pace else -1, error)
+                         pace.resyncs if pace else -1, fig.get("cpu_share", nan),
+                         pace.cpu_share if pace else nan, error)
 
 
 def format_fleet(results: Sequence[VehicleResult]) -> str:
     head = (f"{'vehicle':<11} {'inst':>4} {'exit':>4} {'avg cm':>7} {'max cm':>7} {'relearns':>8} "
-            f"{'jitter p50 ms':>13} {'p99 ms':>7} {'sitl pace':>9} {'lag ms':>7}  faults")
+            f"{'jitter p50 ms':>13} {'p99 ms':>7} {'sitl pace':>9} {'lag ms':>7} {'cpu %':>5} "
+            f"{'sitl %':>6}  faults")
     lines = [head, "-" * len(head)]
     for r in results:
         lines.append(f"{r.vehicle:<11} {r.instance:4d} {r.exit_code:4d} {r.avg_dev_cm:7.2f} "
                      f"{r.max_dev_cm:7.2f} {r.relearns:8d} {r.jitter_ms_p50:13.2f} "
-                     f"{r.jitter_ms_p99:7.2f} {r.sitl_factor:9.3f} {r.sitl_max_lag_ms:7.1f}  "
-                     f"{r.faults}")
+                     f"{r.jitter_ms_p99:7.2f} {r.sitl_factor:9.3f} {r.sitl_max_lag_ms:7.1f} "
+                     f"{100 * r.companion_cpu:5.1f} {100 * r.sitl_cpu:6.1f}  {r.faults}")
         if r.error:
             lines.extend(f"    {line}" for line in r.error.splitlines())
     return "\n".join(lines)

@@ -7,6 +7,7 @@ import asyncio
 import logging
 import signal
 import sys
+import time
 from collections.abc import Sequence
 from pathlib import Path
 
@@ -96,12 +97,14 @@ async def _serve(o: ServerOptions) -> int:
         print(f"sitl: fault {fault}", flush=True)
     if o.tlog is not None:
         print(f"sitl: recording MAVLink to {o.tlog}", flush=True)
+    cpu0 = time.process_time()
     await server.run(stop)
     # how well it kept its pace (a fleet on one machine reads this): simulated against wall time
     factor = server.simulated_s / server.wall_s if server.wall_s > 0 else 0.0
+    cpu = time.process_time() - cpu0
     print(f"sitl: stopped: {server.simulated_s:.1f} s simulated in {server.wall_s:.1f} s of wall "
           f"time ({factor:.3f}x), lag behind the wall clock at most {1e3 * server.max_lag_s:.1f} "
-          f"ms, {server.clock_resyncs} clock resyncs", flush=True)
+          f"ms, {server.clock_resyncs} clock resyncs, {cpu:.1f} s of CPU", flush=True)
     return 0
 
 

@@ -49,6 +49,8 @@ async def test_a_fleet_of_four_flies_its_missions_to_completion(tmp_path: Path) 
         assert v["avg_dev_cm"] < 6.0, v
         assert 0.0 <= v["jitter_ms_p50"] <= v["jitter_ms_p99"] < 50.0, v
         assert v["sitl_factor"] == pytest.approx(1.0, abs=0.05), v  # real time
+        assert 0.0 < v["companion_cpu"] < 1.0, v
+        assert 0.0 < v["sitl_cpu"] < 1.0, v
     assert vehicles[0]["faults"] == "thrust_loss:rotor=3,efficiency=0.7"  # paper propeller 2
     assert vehicles[3]["faults"] == "none"
     logs = sorted(p.name for p in (tmp_path / "fleet" / "logs").glob("*.csv"))

@@ -16,7 +16,7 @@ import pytest
 from companion.evaluation.holdout import trained_on
 from companion.sweep.grid import load_plan
 from companion.sweep.run import SweepError, columns, sweep
-from companion.sweep.summary import summarize
+from companion.sweep.summary import paired, summarize
 from companion.sweep.table import read_rows, write_rows
 from companion.sweep.work import TIMING_COLUMNS
 from companion.yamlfile import FileError
@@ -97,6 +97,21 @@ def test_one_row_per_run(pool_rows: list[dict[str, Any]]) -> None:
     drawn = [r["f0.efficiency"] for r in pool_rows if r["family"] == "thrust"]
     assert all(0.55 <= e <= 0.8 for e in drawn)
     assert all(math.isnan(r["f0.efficiency"]) for r in pool_rows if r["family"] == "bias")
+
+
+def test_paired_comparison_on_the_same_draws(pool_rows: list[dict[str, Any]]) -> None:
+    pairs = {(p.family, p.a, p.b): p for p in paired(pool_rows)}
+    assert set(pairs) == {(f, a, b) for f in ("thrust", "bias") for a, b in
+                          (("no_predictor", "baseline"), ("paper", "baseline"),
+                           ("paper", "no_predictor"))}
+    p = pairs[("thrust", "no_predictor", "baseline")]
+    assert p.draws == 3
+    assert p.a_better_avg == 1.0
+    own = sorted(b["avg_dev_cm"] / a["avg_dev_cm"] for a, b in zip(
+        [r for r in pool_rows if r["family"] == "thrust" and r["variant"] == "no_predictor"],
+        [r for r in pool_rows if r["family"] == "thrust" and r["variant"] == "baseline"],
+        strict=True))
+    assert p.ratio_p50 == pytest.approx(own[1])
 
 
 def test_local_ray_gives_the_same_rows_as_the_pool(tmp_path: Path,

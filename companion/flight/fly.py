@@ -84,6 +84,7 @@ class FlightResult:
     period_jitter_ms_p99: float  # |actual setpoint period - nominal|, wall time
     method: str
     period_jitter_ms_p50: float = math.nan
+    cpu_share: float = math.nan  # CPU seconds per wall second over the mission (1 = a core)
     ended_by: str = "mission"  # or "ground: land" / "ground: hold"
     mqtt_dropped: int = 0  # ground messages lost to a full queue while the broker was away
 
@@ -217,6 +218,7 @@ async def _fly(cfg: FlightConfig, tracker: Tracker, method_name: str,
         periods: list[float] = []
         end_action: str = mission.end_action
         ended_by = "mission"
+        cpu0, wall0 = time.process_time(), time.monotonic()
         try:
             await _mission(fc, tracker, flightlog, cfg, traj.duration + SETTLE_S, relearner,
                            ground, periods)
@@ -230,6 +232,8 @@ async def _fly(cfg: FlightConfig, tracker: Tracker, method_name: str,
             raise
         finally:
             flightlog.close()
+            # the whole process's CPU (MAVSDK's threads included, the relearn process not)
+            cpu_share = (time.process_time() - cpu0) / max(time.monotonic() - wall0, 1e-9)
         stage("end", f"mission done ({ended_by}); end action {end_action}")
         if end_action == "land":
             await fc.land()
@@ -239,7 +243,7 @@ async def _fly(cfg: FlightConfig, tracker: Tracker, method_name: str,
             await fc.hold()
         stage("ended", f"{end_action} complete")
     result = _result(path, tracker, periods, method_name, cfg.time_scale)
-    return replace(result, ended_by=ended_by,
+    return replace(result, ended_by=ended_by, cpu_share=cpu_share,
                    mqtt_dropped=ground.dropped if ground is not None else 0)
 
 
@@ -317,12 +321,16 @@ async def _mission(fc: FCLink, tracker: Tracker, flightlog: FlightLog, cfg: Flig
                 raise FlightError(f"lost the flight controller: no telemetry for {silent:.1f} s")
             await asyncio.sleep(0.1)
 
-    dog = Watchdog(fc, state, cfg.watchdog_s)
-    dog.start()
     # Everything allocated so far (MAVSDK, numpy, the models) is moved out of the collector's
     # reach: a full collection over it stalled the loop by tens of milliseconds (measured).
     gc.collect()
     gc.freeze()
+    # The watchdog's clock starts now, not before the collection: with twelve SITL+companion
+    # pairs on two cores the collection alone took over 0.5 s and the watchdog commanded Hold
+    # at the first step of half the fleet (companion fleet, measured).
+    state["last_tick"] = time.monotonic()
+    dog = Watchdog(fc, state, cfg.watchdog_s)
+    dog.start()
     try:
         async with asyncio.TaskGroup() as tg:
             tg.create_task(control(), name="control")

@@ -20,7 +20,8 @@ from sitl.faults import Fault, fault_spec
 
 READY = "offboard link listening"
 _PACE = re.compile(r"sitl: stopped: ([\d.]+) s simulated in ([\d.]+) s of wall time \(([\d.]+)x\), "
-                   r"lag behind the wall clock at most (-?[\d.]+) ms, (\d+) clock resyncs")
+                   r"lag behind the wall clock at most (-?[\d.]+) ms, (\d+) clock resyncs, "
+                   r"([\d.]+) s of CPU")
 
 
 @dataclass(frozen=True)
@@ -32,6 +33,11 @@ class Pace:
     factor: float  # simulated / wall seconds (its --speed when it kept up)
     max_lag_ms: float  # the furthest it fell behind its schedule
     resyncs: int  # times it fell 0.5 s behind and gave up catching up
+    cpu_s: float  # CPU seconds over its run (serving, start-up excluded)
+
+    @property
+    def cpu_share(self) -> float:
+        return self.cpu_s / self.wall_s if self.wall_s > 0 else 0.0
 
 
 @dataclass
@@ -91,5 +97,6 @@ class SitlProcess:
         self._ready.wait(5.0)  # the pump has read everything once stdout closes
         for line in self.lines:
             if m := _PACE.search(line):
-                return Pace(float(m[1]), float(m[2]), float(m[3]), float(m[4]), int(m[5]))
+                return Pace(float(m[1]), float(m[2]), float(m[3]), float(m[4]), int(m[5]),
+                            float(m[6]))
         return None

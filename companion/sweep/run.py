@@ -23,7 +23,14 @@ from pathlib import Path
 from typing import Any
 
 from companion.sweep.grid import Chunk, Plan, load_plan
-from companion.sweep.summary import Stat, plot_distributions, summarize, write_summary
+from companion.sweep.summary import (
+    Pair,
+    Stat,
+    paired,
+    plot_distributions,
+    summarize,
+    write_summary,
+)
 from companion.sweep.table import have_parquet, read_rows, suffix, write_rows
 from companion.sweep.work import COLUMNS, run_chunk
 
@@ -42,6 +49,7 @@ class SweepResult:
     table: Path
     rows: list[Row]
     stats: list[Stat]
+    pairs: list[Pair]
     resumed: int  # chunks found done in DIR before this call
     flown: int  # chunks flown by this call
     runs_flown: int  # their runs
@@ -112,11 +120,12 @@ def sweep(grid: str | Path, out: str | Path, *, workers: int | None = None,
     rows = [r for c in plan.chunks for r in read_rows(chunk_dir / f"{c.id}{ext}", types)]
     table = out_dir / f"runs{ext}"
     write_rows(rows, names, types, table)
-    stats = summarize(rows)
-    write_summary(stats, f"Sweep {plan.name}: {len(rows)} runs", out_dir)
+    stats, pairs = summarize(rows), paired(rows)
+    write_summary(stats, pairs, f"Sweep {plan.name}: {len(rows)} runs", out_dir)
     if plots:
         plot_distributions(rows, out_dir / "plots")
-    return SweepResult(plan, out_dir, table, rows, stats, resumed, done, runs_flown, seconds)
+    return SweepResult(plan, out_dir, table, rows, stats, pairs, resumed, done, runs_flown,
+                       seconds)
 
 
 Results = Iterator[tuple[Chunk, list[Row]]]

@@ -70,7 +70,42 @@ def summarize(rows: Sequence[Row]) -> list[Stat]:
     return out
 
 
-def format_summary(stats: Sequence[Stat], title: str) -> str:
+@dataclass(frozen=True)
+class Pair:
+    """Variant a against variant b on the same draws (same faults, same start, same profile)."""
+
+    family: str
+    a: str
+    b: str
+    draws: int
+    a_better_avg: float  # fraction of draws where a's average deviation is below b's
+    a_better_max: float  # the same for the largest deviation
+    ratio_p50: float  # median over draws of b's average deviation / a's
+
+
+def paired(rows: Sequence[Row]) -> list[Pair]:
+    """Every later variant of the grid against every earlier one, per family."""
+    variants = list(dict.fromkeys(r["variant"] for r in rows))
+    by: dict[tuple[Any, ...], dict[str, Row]] = {}
+    for r in rows:
+        by.setdefault((r["family"], r["mission"], r["fc"], r["draw"], r["start"]), {})[r["variant"]] = r
+    out = []
+    for fam in dict.fromkeys(r["family"] for r in rows):
+        cases = [c for k, c in by.items() if k[0] == fam]
+        for i, a in enumerate(variants):
+            for b in variants[:i]:
+                both = [(c[a], c[b]) for c in cases if a in c and b in c]
+                if not both:
+                    continue
+                ratio = [y["avg_dev_cm"] / x["avg_dev_cm"] for x, y in both if x["avg_dev_cm"] > 0]
+                out.append(Pair(fam, a, b, len(both),
+                                float(np.mean([x["avg_dev_cm"] < y["avg_dev_cm"] for x, y in both])),
+                                float(np.mean([x["max_dev_cm"] < y["max_dev_cm"] for x, y in both])),
+                                float(np.nanmedian(ratio)) if ratio else math.nan))
+    return out
+
+
+def format_summary(stats: Sequence[Stat], title: str, pairs: Sequence[Pair] = ()) -> str:
     head = ("| family | fc | variant | runs | avg p50 | avg p90 | avg p99 | max p50 | max p90 | "
             "max p99 | diverged | worse than baseline | relearns p50 |")
     lines = [f"# {title}", "", "Path deviation in cm: per run its average (avg) and its largest "
@@ -80,13 +115,23 @@ def format_summary(stats: Sequence[Stat], title: str) -> str:
         lines.append(f"| {s.family} | {s.fc} | {s.variant} | {s.runs} | {s.avg_p50:.2f} | "
                      f"{s.avg_p90:.2f} | {s.avg_p99:.2f} | {s.max_p50:.2f} | {s.max_p90:.2f} | "
                      f"{s.max_p99:.2f} | {100 * s.diverged:.1f} % | {worse} | {s.relearns_p50:g} |")
+    if pairs:
+        lines += ["", "Paired: variant a against variant b on the same draws (faults, start, FC "
+                  "profile); ratio = b's average deviation / a's, median over draws.", "",
+                  "| family | a | b | draws | a better (avg) | a better (max) | ratio p50 |",
+                  "|" + "---|" * 7]
+        lines += [f"| {p.family} | {p.a} | {p.b} | {p.draws} | {100 * p.a_better_avg:.1f} % | "
+                  f"{100 * p.a_better_max:.1f} % | {p.ratio_p50:.2f} |" for p in pairs]
     return "\n".join(lines) + "\n"
 
 
-def write_summary(stats: Sequence[Stat], title: str, out: Path) -> None:
-    (out / "summary.md").write_text(format_summary(stats, title))
-    doc = {"summary": [{k: (None if isinstance(v, float) and not math.isfinite(v) else v)
-                        for k, v in asdict(s).items()} for s in stats]}
+def _clean(d: dict[str, Any]) -> dict[str, Any]:
+    return {k: (None if isinstance(v, float) and not math.isfinite(v) else v) for k, v in d.items()}
+
+
+def write_summary(stats: Sequence[Stat], pairs: Sequence[Pair], title: str, out: Path) -> None:
+    (out / "summary.md").write_text(format_summary(stats, title, pairs))
+    doc = {"summary": [_clean(asdict(s)) for s in stats], "paired": [_clean(asdict(p)) for p in pairs]}
     (out / "summary.json").write_text(json.dumps(doc, indent=1) + "\n")
 
 
