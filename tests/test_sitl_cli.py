@@ -45,7 +45,7 @@ def test_sigint_and_sigterm_exit_0_and_a_busy_port_is_named() -> None:
         assert clash.returncode == 2
         assert f"UDP 0.0.0.0:{14580 + sitl.instance}" in clash.stderr
     with sitl_process() as sitl:
-        assert sitl.stop(signal.SIGINT) == 0
+        assert sitl.terminate(signal.SIGINT) == 0
         assert "sitl: stopped" in "\n".join(sitl.output)
 
 

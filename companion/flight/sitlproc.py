@@ -1,17 +1,17 @@
 """The bundled SITL (`sitl run`) as a subprocess: started, waited for, stopped, its pace read.
 
-Used by the demo, the fleet and the flight benchmarks; the tests have their own helper that
-also checks exit codes (tests/support.py).
+Used by the demo, the fleet, the flight benchmarks and the tests (tests/support.py).
 """
 
 from __future__ import annotations
 
+import os
 import re
 import signal
 import subprocess
 import sys
 import threading
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -44,58 +44,92 @@ class Pace:
 class SitlProcess:
     proc: subprocess.Popen[str]
     instance: int
-    lines: list[str] = field(default_factory=list)
+    speed: float = 1.0
+    output: list[str] = field(default_factory=list)  # its stdout and stderr, line by line
 
     @classmethod
-    def start(cls, *, instance: int, speed: float = 1.0, fc: str = "px4",
+    def start(cls, *, instance: int, speed: float = 1.0, fc: str | None = "px4",
               faults: Sequence[Fault] = (), scenario: Path | None = None,
+              args: Sequence[str] = (), env: Mapping[str, str] | None = None,
               wait: bool = True) -> SitlProcess:
+        """`sitl run --instance instance --speed speed` plus the faults and any other `args`."""
         cmd = [sys.executable, "-m", "sitl", "run", "--instance", str(instance), "--speed",
-               f"{speed:g}", "--fc", fc, "--log-level", "WARNING"]
+               f"{speed:g}", "--log-level", "WARNING"]
+        if fc is not None:
+            cmd += ["--fc", fc]
         if scenario is not None:
             cmd += ["--scenario", str(scenario)]
         for f in faults:
             cmd += ["--fault", fault_spec(f)]
-        proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
-        s = cls(proc, instance)
+        cmd += list(args)
+        proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
+                                env={**os.environ, **(env or {})})
+        s = cls(proc, instance, speed)
         threading.Thread(target=s._pump, daemon=True).start()
         if wait:
             s.wait_ready()
         return s
 
+    def __post_init__(self) -> None:
+        self._eof = threading.Event()
+
     def _pump(self) -> None:
         assert self.proc.stdout is not None
         for line in self.proc.stdout:
-            self.lines.append(line.rstrip())
-        self._ready.set()
+            self.output.append(line.rstrip("\n"))
+        self._eof.set()
 
-    def __post_init__(self) -> None:
-        self._ready = threading.Event()
+    @property
+    def system_id(self) -> int:
+        return self.instance + 1
+
+    @property
+    def mavsdk_url(self) -> str:
+        """Where its companion listens (PX4 SITL: it sends offboard traffic to 14540 + i)."""
+        return f"udpin://0.0.0.0:{14540 + self.instance}"
+
+    @property
+    def offboard_port(self) -> int:
+        """Where a client writes to reach the offboard link (PX4: 14580 + i)."""
+        return 14580 + self.instance
+
+    @property
+    def gcs_port(self) -> int:
+        return 18570 + self.instance
 
     def wait_ready(self, timeout_s: float = 120.0) -> None:
         def ready() -> bool:
-            return any(READY in line for line in self.lines)
+            return any(READY in line for line in self.output)
 
         for _ in range(int(timeout_s / 0.05)):
             if ready() or self.proc.poll() is not None:
                 break
-            self._ready.wait(0.05)
+            self._eof.wait(0.05)
         if not ready():
-            self.proc.kill()
+            self.terminate(signal.SIGKILL)
             raise FlightError(f"SITL instance {self.instance} did not start:\n"
-                              + "\n".join(self.lines[-20:]))
+                              + "\n".join(self.output[-20:]))
+
+    def terminate(self, sig: int = signal.SIGTERM, timeout_s: float = 15.0) -> int:
+        """Send `sig` (if still running) and wait: its exit code. Killed if it does not end."""
+        if self.proc.poll() is None:
+            self.proc.send_signal(sig)
+        try:
+            return self.proc.wait(timeout=timeout_s)
+        except subprocess.TimeoutExpired:
+            self.proc.kill()
+            self.proc.wait()
+            raise
+        finally:
+            self._eof.wait(5.0)  # the pump has read everything once stdout closes
 
     def stop(self, timeout_s: float = 15.0) -> Pace | None:
         """SIGTERM, wait, and the pace it reported on the way out (None: it did not say)."""
-        if self.proc.poll() is None:
-            self.proc.send_signal(signal.SIGTERM)
-            try:
-                self.proc.wait(timeout=timeout_s)
-            except subprocess.TimeoutExpired:
-                self.proc.kill()
-                self.proc.wait()
-        self._ready.wait(5.0)  # the pump has read everything once stdout closes
-        for line in self.lines:
+        try:
+            self.terminate(signal.SIGTERM, timeout_s)
+        except subprocess.TimeoutExpired:
+            return None
+        for line in self.output:
             if m := _PACE.search(line):
                 return Pace(float(m[1]), float(m[2]), float(m[3]), float(m[4]), int(m[5]),
                             float(m[6]))
