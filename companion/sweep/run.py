@@ -22,6 +22,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from companion.learning.dataset import code_revision
 from companion.sweep.grid import Chunk, Plan, load_plan
 from companion.sweep.summary import (
     Pair,
@@ -65,8 +66,9 @@ def columns(plan: Plan) -> tuple[list[str], dict[str, type]]:
     return list(types), types
 
 
-def _manifest(plan: Plan, out: Path, fmt: str | None) -> str:
+def _manifest(plan: Plan, out: Path, fmt: str | None, say: Progress) -> str:
     path = out / "sweep.json"
+    code = code_revision()
     if path.exists():
         m = json.loads(path.read_text())
         if m.get("fingerprint") != plan.fingerprint:
@@ -74,13 +76,16 @@ def _manifest(plan: Plan, out: Path, fmt: str | None) -> str:
                              "or the same grid since changed): give another --out, or delete it")
         if fmt is not None and fmt != m["format"]:
             raise SweepError(f"{out} was started with --format {m['format']}; resume it with that")
+        if m.get("code") != code:  # a commit need not touch the flight code: say it, go on
+            say(f"note: {out} was started at code revision {m.get('code')}, this is {code}: "
+                "if the Tracker, models or gains changed since, its rows mix both")
         return str(m["format"])
     chosen = fmt or ("parquet" if have_parquet() else "csv")
     suffix(chosen)
     out.mkdir(parents=True, exist_ok=True)
     path.write_text(json.dumps({"name": plan.name, "grid": str(plan.path), "fingerprint":
                                 plan.fingerprint, "format": chosen, "chunks": len(plan.chunks),
-                                "runs": plan.runs}, indent=1) + "\n")
+                                "runs": plan.runs, "code": code}, indent=1) + "\n")
     return chosen
 
 
@@ -95,13 +100,13 @@ def sweep(grid: str | Path, out: str | Path, *, workers: int | None = None,
     """
     plan = load_plan(grid)
     out_dir = Path(out)
-    fmt = _manifest(plan, out_dir, fmt)
+    say = progress or (lambda _: None)
+    fmt = _manifest(plan, out_dir, fmt, say)
     ext = suffix(fmt)
     names, types = columns(plan)
     chunk_dir = out_dir / "chunks"
     todo = [c for c in plan.chunks if not (chunk_dir / f"{c.id}{ext}").exists()]
     resumed = len(plan.chunks) - len(todo)
-    say = progress or (lambda _: None)
     n_workers = max(1, workers or os.cpu_count() or 1)
     engine = "Ray" if ray_address else (f"{n_workers} processes" if n_workers > 1 else "1 process")
     say(f"sweep {plan.name}: {len(plan.chunks)} chunks, {plan.runs} runs "
