@@ -28,9 +28,9 @@ from pathlib import Path
 from companion.flight.fly import FlightError
 from companion.flight.sitlproc import Pace, SitlProcess
 from companion.plan import load_any
-from companion.yamlfile import FileError, locate, read_yaml
-from sitl.faults import Fault, fault_from_mapping, fault_spec
-from sitl.yamlio import ParamsError
+from companion.yamlfile import FileError
+from sitl.faults import Fault, fault_spec, faults_from_located
+from sitl.yamlio import ParamsError, load_located
 
 GCS_PORT = 14550  # where every instance's ground-station link sends (PX4 SITL)
 MAVSDK_BASE = 14540
@@ -90,24 +90,20 @@ def instances(first: int, n: int) -> list[int]:
 
 
 def load_fleet_faults(path: str | Path) -> tuple[tuple[Fault, ...], ...]:
-    p = Path(path)
-    data, root = read_yaml(p)
-    entries = data.get("vehicles") if isinstance(data, dict) else None
-    if not isinstance(entries, list) or not entries:
-        raise FileError(f"{p}:1: expected `vehicles:` with a list of {{faults: [...]}}")
-    out = []
-    for i, e in enumerate(entries):
-        if not isinstance(e, dict) or set(e) - {"faults"}:
-            raise FileError(f"{locate(p, root, ['vehicles', i])}: expected a mapping with faults")
-        faults = e.get("faults") or []
-        if not isinstance(faults, list):
-            raise FileError(f"{locate(p, root, ['vehicles', i, 'faults'])}: expected a list")
-        try:
-            out.append(tuple(fault_from_mapping(f, locate(p, root, ['vehicles', i, 'faults', j]))
-                             for j, f in enumerate(faults)))
-        except ParamsError as exc:
-            raise FileError(str(exc)) from None
-    return tuple(out)
+    """The faults file: `vehicles: [{faults: [...]}, ...]`, errors as file:line: key."""
+    try:
+        doc = load_located(path)
+        entries = doc.data.get("vehicles") if isinstance(doc.data, dict) else None
+        if not isinstance(entries, list) or not entries:
+            raise ParamsError(f"{doc.path}:1: expected `vehicles:` with a list of "
+                              "{faults: [...]}")
+        for i, e in enumerate(entries):
+            if not isinstance(e, dict) or set(e) - {"faults"}:
+                raise ParamsError(f"{doc.where('vehicles', i)}: expected a mapping with faults")
+        return tuple(tuple(faults_from_located(doc, "vehicles", i, "faults"))
+                     for i in range(len(entries)))
+    except ParamsError as exc:
+        raise FileError(str(exc)) from None
 
 
 def _label(faults: Sequence[Fault]) -> str:

@@ -100,9 +100,10 @@ async def _serve(o: ServerOptions) -> int:
     cpu0 = time.process_time()
     await server.run(stop)
     # how well it kept its pace (a fleet on one machine reads this): simulated against wall time
-    factor = server.simulated_s / server.wall_s if server.wall_s > 0 else 0.0
+    simulated, wall = server.pace()
+    factor = simulated / wall if wall > 0 else 0.0
     cpu = time.process_time() - cpu0
-    print(f"sitl: stopped: {server.simulated_s:.1f} s simulated in {server.wall_s:.1f} s of wall "
+    print(f"sitl: stopped: {simulated:.1f} s simulated in {wall:.1f} s of wall "
           f"time ({factor:.3f}x), lag behind the wall clock at most {1e3 * server.max_lag_s:.1f} "
           f"ms, {server.clock_resyncs} clock resyncs, {cpu:.1f} s of CPU", flush=True)
     return 0

@@ -252,8 +252,13 @@ def parse_fault_spec(spec: str) -> Fault:
 def faults_from_located(doc: Located, *prefix: str | int) -> list[Fault]:
     """The `faults:` list found at `prefix` inside a YAML document."""
     node: Any = doc.data
-    for key in prefix:
-        node = node.get(key) if isinstance(node, dict) else None
+    for key in prefix:  # mapping keys and list indices
+        if isinstance(node, dict):
+            node = node.get(key)
+        elif isinstance(node, list) and isinstance(key, int) and 0 <= key < len(node):
+            node = node[key]
+        else:
+            node = None
     if node is None:
         return []
     if not isinstance(node, list):

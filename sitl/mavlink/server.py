@@ -116,8 +116,8 @@ class SitlServer:
         self.links: dict[str, Link] = {}
         self.clock_resyncs = 0
         self.max_lag_s = 0.0  # the furthest the simulation fell behind the wall clock
-        self.simulated_s = 0.0  # simulated time served, and the wall time it took
-        self.wall_s = 0.0
+        self.paced_from: tuple[float, float] | None = None  # (loop time, simulated time)
+        self.paced_until: tuple[float, float] | None = None  # the same when pacing stopped
         self.started_wall: float | None = None
 
     def _sim_param_hook(self, channel: int) -> Any:
@@ -199,23 +199,31 @@ class SitlServer:
         n_sub = self.config.commander_substeps
         wall0, sim0 = loop.time(), self.engine.t
         speed = self.options.speed
-        start_wall, start_sim = wall0, sim0
-        while not stop.is_set():
-            self.step(n_sub)
-            lag = loop.time() - (wall0 + (self.engine.t - sim0) / speed)
-            self.max_lag_s = max(self.max_lag_s, lag)
-            self.simulated_s = self.engine.t - start_sim
-            self.wall_s = loop.time() - start_wall
-            if lag < 0:
-                await asyncio.sleep(-lag)
-                continue
-            if lag > _BEHIND_RESYNC_S:  # overloaded machine: slow down instead of bursting
-                self.clock_resyncs += 1
-                if self.clock_resyncs in (1, 10, 100):
-                    log.warning("simulation %.2f s behind the wall clock at %gx; resyncing "
-                                "(%d times so far)", lag, speed, self.clock_resyncs)
-                wall0, sim0 = loop.time(), self.engine.t
-            await asyncio.sleep(0)  # let datagrams in
+        self.paced_from = (wall0, sim0)
+        try:
+            while not stop.is_set():
+                self.step(n_sub)
+                lag = loop.time() - (wall0 + (self.engine.t - sim0) / speed)
+                self.max_lag_s = max(self.max_lag_s, lag)
+                if lag < 0:
+                    await asyncio.sleep(-lag)
+                    continue
+                if lag > _BEHIND_RESYNC_S:  # overloaded machine: slow down instead of bursting
+                    self.clock_resyncs += 1
+                    if self.clock_resyncs in (1, 10, 100):
+                        log.warning("simulation %.2f s behind the wall clock at %gx; resyncing "
+                                    "(%d times so far)", lag, speed, self.clock_resyncs)
+                    wall0, sim0 = loop.time(), self.engine.t
+                await asyncio.sleep(0)  # let datagrams in
+        finally:  # run() cancels this task at the stop: mark where pacing ended either way
+            self.paced_until = (loop.time(), self.engine.t)
+
+    def pace(self) -> tuple[float, float]:
+        """Simulated seconds served and the wall seconds they took, since pacing began."""
+        if self.paced_from is None or self.paced_until is None:
+            return 0.0, 0.0
+        (wall0, sim0), (wall1, sim1) = self.paced_from, self.paced_until
+        return sim1 - sim0, wall1 - wall0
 
     def step(self, n_sub: int) -> None:
         """One commander period: setpoint, physics, telemetry due at the new time."""
