@@ -55,6 +55,10 @@ def build_parser() -> argparse.ArgumentParser:
                    "params/eval/variants.yaml)")
     e.add_argument("--runs", type=int, default=8, help="perturbed starts per row (median, worst)")
     e.add_argument("--seed", type=int, default=0)
+    e.add_argument("--estimate", default="ideal", help="comma-separated estimate profiles the "
+                   "autopilot and the Tracker fly on: ideal (the truth), mocap, vision, gnss, a "
+                   "file; NAME@50ms adds an output delay (default ideal; deviations are always "
+                   "measured on the truth)")
     e.add_argument("--workers", type=int, help="processes (default: one per CPU)")
     e.add_argument("--json", type=Path, help="write the rows as JSON here")
     e.add_argument("--plots", type=Path, help="write the figures into this directory")
@@ -227,7 +231,8 @@ def _eval(args: argparse.Namespace) -> int:
                             scenarios=args.only.split(",") if args.only else None,
                             fcs=args.fc.split(","),
                             variants=args.variants.split(",") if args.variants else None,
-                            runs=args.runs, seed=args.seed, workers=args.workers)
+                            runs=args.runs, seed=args.seed, workers=args.workers,
+                            estimates=args.estimate.split(","))
     print(format_table(rows))
     print()
     print(format_checks(checks(rows)))

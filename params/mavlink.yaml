@@ -37,4 +37,11 @@ SIM_WIND_N:       {type: float, default: 0.0,  min: -25.0, max: 25.0, unit: m/s,
 SIM_WIND_E:       {type: float, default: 0.0,  min: -25.0, max: 25.0, unit: m/s, description: "Mean wind towards east"}
 SIM_WIND_D:       {type: float, default: 0.0,  min: -10.0, max: 10.0, unit: m/s, description: "Mean wind downwards"}
 SIM_WIND_GUST:    {type: float, default: 0.0,  min: 0.0,  max: 10.0, unit: m/s,  description: "RMS gust speed per horizontal axis"}
+SIM_EST_PROF:     {type: int,   default: 0,    min: 0,    max: 3,    unit: "",    description: "Estimate profile (params/estimates, sorted, ideal first: 0 ideal, 1 gnss, 2 mocap, 3 vision)"}
+SIM_EST_DELAY:    {type: float, default: 0.0,  min: 0.0,  max: 0.5,  unit: s,    description: "Output delay of the published estimate (telemetry time stamps say when it was valid)"}
+SIM_EST_BIAS_N:   {type: float, default: 0.0,  min: -10.0, max: 10.0, unit: m,   description: "Bias of the position estimate, north"}
+SIM_EST_BIAS_E:   {type: float, default: 0.0,  min: -10.0, max: 10.0, unit: m,   description: "Bias of the position estimate, east"}
+SIM_EST_BIAS_D:   {type: float, default: 0.0,  min: -10.0, max: 10.0, unit: m,   description: "Bias of the position estimate, down"}
+SENS_BOARD_X_OFF: {type: float, default: 0.0,  min: -30.0, max: 30.0, unit: deg, description: "IMU mount roll offset the estimator is told wrongly (as PX4: the vehicle flies tilted; -8 drifts east)"}
+SENS_BOARD_Y_OFF: {type: float, default: 0.0,  min: -30.0, max: 30.0, unit: deg, description: "IMU mount pitch offset, as SENS_BOARD_X_OFF"}
 SIM_FLT_RAMP:     {type: float, default: 0.0,  min: 0.0,  max: 600.0, unit: s,   description: "A SIM_* change ramps to its new value over this long (0 = a step)"}

@@ -11,7 +11,8 @@ import time
 from collections.abc import Sequence
 from pathlib import Path
 
-from sitl.faults import Fault, load_scenario, parse_fault_spec
+from sitl.estimate import IDEAL, EstimateProfile, estimate_label, parse_estimate
+from sitl.faults import Fault, load_scenario, parse_fault_spec, scenario_estimate
 from sitl.mavlink.codec import MAV_PARAM_TYPE_INT32
 from sitl.mavlink.link import Address
 from sitl.mavlink.params import load_param_table
@@ -54,7 +55,13 @@ def build_parser() -> argparse.ArgumentParser:
                      help="a fault, repeatable: thrust_loss:rotor=3,efficiency=0.7[,onset_s=4,"
                      "ramp_s=2] | thrust_loss:paper_propeller=2,efficiency=0.7 | "
                      "attitude_bias:roll_rad=-0.14 | wind:north_m_s=2,gust_m_s=1")
-    run.add_argument("--scenario", type=Path, help="a scenario YAML file with a faults: list")
+    run.add_argument("--scenario", type=Path, help="a scenario YAML file with a faults: list "
+                     "(and optionally an estimate: profile)")
+    run.add_argument("--estimate", metavar="PROFILE", help="what the controller and the "
+                     "telemetry see: ideal (the truth), mocap, vision, gnss, or a profile file; "
+                     "PROFILE@50ms adds an output delay (default: the scenario's, else ideal)")
+    run.add_argument("--estimate-seed", type=int, help="the estimate's noise stream (default: "
+                     "the instance number)")
     run.add_argument("--tlog", type=Path, help="record every MAVLink packet in and out here")
     run.add_argument("--bind", default="0.0.0.0", help="address to listen on (default 0.0.0.0)")
     run.add_argument("--offboard-port", type=_port, help="offboard link local port (14580+i)")
@@ -73,6 +80,13 @@ def _faults(specs: Sequence[str], scenario: Path | None) -> list[Fault]:
     faults = load_scenario(scenario) if scenario is not None else []
     faults.extend(parse_fault_spec(s) for s in specs)
     return faults
+
+
+def _estimate(spec: str | None, scenario: Path | None) -> EstimateProfile:
+    """--estimate wins over the scenario's `estimate:`; neither is the truth (ideal)."""
+    if spec is None and scenario is not None:
+        spec = scenario_estimate(scenario)
+    return parse_estimate(spec) if spec is not None else IDEAL
 
 
 async def _serve(o: ServerOptions) -> int:
@@ -95,6 +109,8 @@ async def _serve(o: ServerOptions) -> int:
               f"{remote[0]}:{remote[1]} ({hint})", flush=True)
     for fault in o.faults:
         print(f"sitl: fault {fault}", flush=True)
+    if not o.estimate.ideal:
+        print(f"sitl: estimate {estimate_label(o.estimate)} ({o.estimate.description})", flush=True)
     if o.tlog is not None:
         print(f"sitl: recording MAVLink to {o.tlog}", flush=True)
     cpu0 = time.process_time()
@@ -126,7 +142,8 @@ def main(argv: Sequence[str] | None = None) -> int:
             instance=args.instance, speed=args.speed, fc=args.fc, vehicle=args.vehicle,
             faults=_faults(args.fault, args.scenario), tlog=args.tlog, bind=args.bind,
             offboard_port=args.offboard_port, offboard_remote=args.offboard_remote,
-            gcs_port=args.gcs_port, gcs_remote=args.gcs_remote)
+            gcs_port=args.gcs_port, gcs_remote=args.gcs_remote,
+            estimate=_estimate(args.estimate, args.scenario), estimate_seed=args.estimate_seed)
         return asyncio.run(_serve(options))
     except (ParamsError, FileNotFoundError, ValueError) as exc:
         print(f"sitl: {exc}", file=sys.stderr)

@@ -35,6 +35,7 @@ class Hook(StrEnum):
     ROTOR_THRUST = "rotor_thrust"  # physics: each rotor's thrust and drag torque
     ATTITUDE_SETPOINT = "attitude_setpoint"  # controller: the commanded roll and pitch angles
     AIRFLOW = "airflow"  # physics: the air velocity the drag terms see
+    ESTIMATE = "estimate"  # sensor side: the state estimate the controller and telemetry see
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -152,7 +153,53 @@ class Wind(Fault):
         return shape
 
 
-FAULT_KINDS: Mapping[str, type[Fault]] = {c.kind: c for c in (ThrustLoss, AttitudeBias, Wind)}
+@dataclass(frozen=True, kw_only=True)
+class ImuRotation(Fault):
+    """The IMU mounted rotated by roll_deg / pitch_deg without the estimator knowing (PX4's
+    SENS_BOARD_X_OFF / Y_OFF set wrong): the estimator misreads gravity as acceleration, so the
+    attitude it reports, and the controller holds, is off by that rotation and the vehicle flies
+    tilted. Signs follow PX4 SIH: roll_deg = -8 drifts the vehicle east (measured there)."""
+
+    roll_deg: float = 0.0
+    pitch_deg: float = 0.0
+    kind: ClassVar[str] = "imu_rotation"
+    hook: ClassVar[Hook] = Hook.ESTIMATE
+
+    def check(self) -> None:
+        for name in ("roll_deg", "pitch_deg"):
+            value = getattr(self, name)
+            if not math.isfinite(value) or abs(value) > 30.0:
+                raise ValueError(f"imu_rotation: {name} must lie in [-30, 30] deg, got {value}")
+
+    def targets(self) -> dict[int, float]:
+        return {L.CH_BOARD_ROLL: math.radians(self.roll_deg),
+                L.CH_BOARD_PITCH: math.radians(self.pitch_deg)}
+
+
+@dataclass(frozen=True, kw_only=True)
+class EstimateBias(Fault):
+    """The position estimate off by a constant (NED, m): a GNSS or vision glitch that the
+    estimator has accepted. The controller flies the biased estimate onto the setpoint."""
+
+    north_m: float = 0.0
+    east_m: float = 0.0
+    down_m: float = 0.0
+    kind: ClassVar[str] = "estimate_bias"
+    hook: ClassVar[Hook] = Hook.ESTIMATE
+
+    def check(self) -> None:
+        for name in ("north_m", "east_m", "down_m"):
+            value = getattr(self, name)
+            if not math.isfinite(value) or abs(value) > 10.0:
+                raise ValueError(f"estimate_bias: {name} must lie in [-10, 10] m, got {value}")
+
+    def targets(self) -> dict[int, float]:
+        return {L.CH_EST_BIAS: self.north_m, L.CH_EST_BIAS + 1: self.east_m,
+                L.CH_EST_BIAS + 2: self.down_m}
+
+
+FAULT_KINDS: Mapping[str, type[Fault]] = {
+    c.kind: c for c in (ThrustLoss, AttitudeBias, Wind, ImuRotation, EstimateBias)}
 
 
 def write_faults(F: npt.NDArray[np.float64], W: npt.NDArray[np.float64], i: int,
@@ -276,7 +323,17 @@ def load_scenario(path: str | Path) -> list[Fault]:
     doc = load_located(path)
     if not isinstance(doc.data, dict) or "faults" not in doc.data:
         raise ParamsError(f"{doc.where()}: a scenario needs a top-level `faults:` list")
-    unknown = sorted(set(doc.data) - {"name", "description", "faults"})
+    unknown = sorted(set(doc.data) - {"name", "description", "faults", "estimate"})
     if unknown:
         raise ParamsError(f"{doc.where(unknown[0])}: unknown key {unknown[0]!r}")
     return faults_from_located(doc, "faults")
+
+
+def scenario_estimate(path: str | Path) -> str | None:
+    """The scenario's `estimate:` (a profile name, `name@50ms`, or a file), None if it has none."""
+    doc = load_located(path)
+    value = doc.data.get("estimate") if isinstance(doc.data, dict) else None
+    if value is not None and not isinstance(value, str):
+        raise ParamsError(f"{doc.where('estimate')}: expected a profile name such as vision or "
+                          f"vision@50ms, got {value!r}")
+    return value

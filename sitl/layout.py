@@ -37,11 +37,41 @@ CH_ROLL_BIAS = 4  # rad, added to the commanded roll angle
 CH_PITCH_BIAS = 5  # rad, added to the commanded pitch angle
 CH_WIND = 6  # 6..8 mean wind, NED, m/s
 CH_GUST = 9  # gust amplitude, m/s
-N_CH = 10
+CH_EST_BIAS = 10  # 10..12 sensor side: a bias of the position estimate, NED, m
+CH_BOARD_ROLL = 13  # sensor side: IMU mount rotation the estimator does not know (SENS_BOARD_X_OFF), rad
+CH_BOARD_PITCH = 14  # as CH_BOARD_ROLL about the pitch axis (SENS_BOARD_Y_OFF), rad
+N_CH = 15
 START, TARGET, ONSET, RAMP = 0, 1, 2, 3
 
 # Gust shape G[i, axis, component, :]: a sum of sinusoids, seeded per vehicle.
 N_GUST_COMPONENTS = 3
 G_OMEGA, G_PHASE, G_WEIGHT = 0, 1, 2
 
-NOMINAL = (1.0, 1.0, 1.0, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)  # the healthy value of each channel
+NOMINAL = (1.0, 1.0, 1.0, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0,  # the healthy value of each channel
+           0.0, 0.0, 0.0, 0.0, 0.0)
+SENSOR_CHANNELS = (CH_EST_BIAS, CH_EST_BIAS + 1, CH_EST_BIAS + 2, CH_BOARD_ROLL, CH_BOARD_PITCH)
+
+# Estimator-output model: parameters EP[i, :] per vehicle. Axis groups: position horizontal,
+# position vertical, velocity horizontal, velocity vertical, attitude (the order of GROUPS).
+N_GROUPS = 5
+EP_ON = 0  # 1 = the error processes run (0: the estimate is the truth plus the sensor faults)
+EP_GM_SIGMA = 1  # 1..5 stationary sigma of the correlated part per group (m, m, m/s, m/s, rad)
+EP_GM_TAU = 6  # 6..10 correlation time of the first-order Gauss-Markov part per group, s
+EP_WHITE = 11  # 11..15 sigma of the white part per group, held over one estimator period
+EP_ORIGIN = 16  # 16..18 where the local origin lies from the true one (the first fix), NED, m
+EP_OFFSET = 19  # 19..21 constant position offset of the estimate, NED, m
+EP_PERIOD = 22  # estimator output period, s (EKF2: 10 ms)
+EP_DELAY = 23  # the published estimate lags the one the controller flies on by this many physics steps
+EP_SEED = 24  # the vehicle's noise stream (an integer below 2^52)
+N_EP = 25
+
+# Estimator state E[i, :]: the error processes.
+E_GM = 0  # 0..8 correlated part: position (3), velocity (3), attitude roll/pitch/yaw (3)
+E_WHITE = 9  # 9..17 white part, held over the estimator period
+E_NEXT = 18  # simulated time of the next estimator update, s
+E_COUNT = 19  # updates drawn so far (the counter of the vehicle's noise stream)
+N_E = 20
+
+# Published-estimate ring R[i, slot, :], one slot per physics step (only with a delay).
+R_T, R_P, R_V, R_Q = 0, 1, 4, 7  # validity time s; position m; velocity m/s; quaternion
+N_R = 11

@@ -13,6 +13,8 @@ from sitl.faults import (
     FAULT_KINDS,
     PAPER_TO_PX4_MOTOR,
     AttitudeBias,
+    EstimateBias,
+    ImuRotation,
     Fault,
     Hook,
     ThrustLoss,
@@ -29,11 +31,15 @@ EXAMPLES: dict[str, Fault] = {
     "thrust_loss": ThrustLoss(rotor=2, efficiency=0.6, onset_s=1.0, ramp_s=2.0),
     "attitude_bias": AttitudeBias(roll_rad=-0.14, pitch_rad=0.05),
     "wind": Wind(north_m_s=2.0, gust_m_s=1.0, seed=3),
+    "imu_rotation": ImuRotation(roll_deg=-8.0, onset_s=2.0),
+    "estimate_bias": EstimateBias(north_m=0.5, down_m=-0.2, ramp_s=1.0),
 }
 OUT_OF_RANGE = {
     "thrust_loss": [{"rotor": 5, "efficiency": 0.5}, {"rotor": 1, "efficiency": 1.2},
                     {"rotor": 1, "efficiency": 0.5, "onset_s": -1.0}],
     "attitude_bias": [{"roll_rad": 1.0}, {"pitch_rad": float("nan")}],
+    "imu_rotation": [{"roll_deg": 45.0}, {"pitch_deg": float("inf")}],
+    "estimate_bias": [{"north_m": 11.0}, {"down_m": float("nan")}],
     "wind": [{"north_m_s": 40.0}, {"gust_m_s": -1.0}, {"gust_period_s": 0.0}],
 }
 

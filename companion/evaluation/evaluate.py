@@ -21,9 +21,10 @@ from companion.evaluation.metrics import path_deviation, tracking_error
 from companion.evaluation.runs import Run, fly_variants, scenario_flight
 from companion.evaluation.variants import Models, load_variants, variant_method
 from companion.scenarios import load_scenarios
+from sitl.estimate import estimate_label, parse_estimate
 
 Array = npt.NDArray[np.float64]
-JSON_KEYS = ("scenario", "fc", "variant", "avg_dev_cm", "worst_avg_dev_cm", "max_dev_cm",
+JSON_KEYS = ("scenario", "fc", "estimate", "variant", "avg_dev_cm", "worst_avg_dev_cm", "max_dev_cm",
              "track_err_cm", "relearns", "step_ms_p99")
 
 
@@ -39,6 +40,7 @@ class Row:
     relearns: int  # median over runs
     step_ms_p99: float  # Tracker compute per step, all runs, relearning excluded
     relearn_ms_p99: float  # per relearn (NaN: none)
+    estimate: str = "ideal"  # the estimate profile flown (estimate_label: vision, mocap@50ms)
 
     def json(self) -> dict[str, object]:
         d = asdict(self)
@@ -69,10 +71,11 @@ class Job:
     variants: tuple[str, ...]
     runs: int
     seed: int
+    estimate: str = "ideal"
 
 
 def _row(scenario: str, fc: str, variant: str, runs: list[Run], dev: list[Array],
-         track: list[Array]) -> Row:
+         track: list[Array], estimate: str) -> Row:
     avg = [100 * float(d.mean()) for d in dev]
     steps = np.concatenate([r.step_s for r in runs])
     relearn = [s for r in runs for s in r.relearn_s]
@@ -81,7 +84,7 @@ def _row(scenario: str, fc: str, variant: str, runs: list[Run], dev: list[Array]
                float(np.median([100 * e.mean() for e in track])),
                int(np.median([len(r.relearn_at) for r in runs])),
                1e3 * float(np.percentile(steps, 99)),
-               1e3 * float(np.percentile(relearn, 99)) if relearn else float("nan"))
+               1e3 * float(np.percentile(relearn, 99)) if relearn else float("nan"), estimate)
 
 
 def run_job(job: Job) -> tuple[list[Row], list[Trace]]:
@@ -93,7 +96,7 @@ def run_job(job: Job) -> tuple[list[Row], list[Trace]]:
     chosen = [(variants[v], variant_method(variants[v], cfg, job.fc, tuned=tuned))
               for v in job.variants]
     runs = fly_variants(flight, job.fc, chosen, cfg=cfg, models=Models(), runs=job.runs,
-                        seed=job.seed)
+                        seed=job.seed, estimate=parse_estimate(job.estimate))
     traj = flight.trajectory
     desired = traj.position(np.linspace(0.0, traj.duration, 400))
     rows, traces = [], []
@@ -101,7 +104,7 @@ def run_job(job: Job) -> tuple[list[Row], list[Trace]]:
         mine = [r for r in runs if r.variant == v]
         dev = [path_deviation(traj, r.p) for r in mine]
         track = [tracking_error(traj, r.t, r.p) for r in mine]
-        rows.append(_row(job.scenario, job.fc, v, mine, dev, track))
+        rows.append(_row(job.scenario, job.fc, v, mine, dev, track, job.estimate))
         first = mine[0]
         traces.append(Trace(job.scenario, job.fc, v, first.t, first.p, first.r, dev[0],
                             first.training_p, desired, flight.obstacles))
@@ -111,15 +114,20 @@ def run_job(job: Job) -> tuple[list[Row], list[Trace]]:
 def evaluate(*, scenarios_path: str | None = None, scenarios: Sequence[str] | None = None,
              fcs: Sequence[str] = ("pd", "px4"), variants: Sequence[str] | None = None,
              runs: int = 8, seed: int = 0, workers: int | None = None,
-             progress: bool = True) -> tuple[list[Row], list[Trace]]:
-    """Every (scenario, FC profile, variant) row, in a deterministic order."""
+             progress: bool = True, estimates: Sequence[str] = ("ideal",),
+             ) -> tuple[list[Row], list[Trace]]:
+    """Every (scenario, FC profile, estimate, variant) row, in a deterministic order; the
+    estimate is what the autopilot and the Tracker see (`ideal`: the truth); deviations are
+    always measured on the truth."""
     names = [s.name for s in load_scenarios(scenarios_path, names=list(scenarios) if scenarios else None)]
     known = load_variants()
     chosen = tuple(variants) if variants else tuple(known)
     unknown = [v for v in chosen if v not in known]
     if unknown:
         raise ValueError(f"unknown variant {', '.join(unknown)} (known: {', '.join(known)})")
-    jobs = [Job(scenarios_path, s, fc, chosen, runs, seed) for s in names for fc in fcs]
+    labels = [estimate_label(parse_estimate(e)) for e in estimates]  # refused here if unknown
+    jobs = [Job(scenarios_path, s, fc, chosen, runs, seed, e)
+            for e in labels for s in names for fc in fcs]
     n_workers = workers or min(len(jobs), os.cpu_count() or 1)
     results: list[tuple[list[Row], list[Trace]]] = []
     if n_workers <= 1:
@@ -138,15 +146,15 @@ def evaluate(*, scenarios_path: str | None = None, scenarios: Sequence[str] | No
 
 def _progress(on: bool, done: int, total: int, job: Job) -> None:
     if on:
-        print(f"  [{done}/{total}] {job.scenario} on {job.fc}", flush=True)
+        print(f"  [{done}/{total}] {job.scenario} on {job.fc} ({job.estimate})", flush=True)
 
 
 def format_table(rows: Sequence[Row]) -> str:
-    head = (f"{'scenario':<12} {'fc':<4} {'variant':<13} {'avg cm':>7} {'worst':>7} "
+    head = (f"{'scenario':<12} {'fc':<4} {'estimate':<12} {'variant':<13} {'avg cm':>7} {'worst':>7} "
             f"{'max cm':>7} {'track cm':>8} {'relearns':>8} {'step p99 ms':>11} {'relearn p99 ms':>14}")
     lines = [head, "-" * len(head)]
     for r in rows:
-        lines.append(f"{r.scenario:<12} {r.fc:<4} {r.variant:<13} {r.avg_dev_cm:7.2f} "
+        lines.append(f"{r.scenario:<12} {r.fc:<4} {r.estimate:<12} {r.variant:<13} {r.avg_dev_cm:7.2f} "
                      f"{r.worst_avg_dev_cm:7.2f} {r.max_dev_cm:7.2f} {r.track_err_cm:8.2f} "
                      f"{r.relearns:8d} {r.step_ms_p99:11.3f} {r.relearn_ms_p99:14.2f}")
     return "\n".join(lines)

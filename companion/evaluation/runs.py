@@ -19,6 +19,7 @@ from companion.tracker import Command, Tracker
 from companion.trajectory import Trajectory
 from sitl.batch import Setpoints, fly, make_engine, substeps
 from sitl.engine import Engine
+from sitl.estimate import IDEAL, EstimateProfile
 from sitl.faults import Fault
 
 Array = npt.NDArray[np.float64]
@@ -60,6 +61,7 @@ class Run:
     relearn_s: list[float] = field(default_factory=list)
     fallbacks: int = 0
     training_p: Array | None = None  # positions of the samples of the last (re)adaptation
+    p_est: Array | None = None  # (K, 3) the estimate the Tracker was given at each step
 
 
 @dataclass
@@ -81,6 +83,8 @@ class RowSpec:
     start: Array  # (3,) m, NED
     seed: int  # the variant's own randomness (random_init)
     index: int  # the run's number among its flight's perturbed starts
+    estimate: EstimateProfile = IDEAL  # what the autopilot and the Tracker see of the state
+    estimate_seed: int = 0  # the estimate's noise: the same for every variant of a start
 
 
 def perturbed_starts(traj: Trajectory, runs: int, perturb_m: float, seed: int) -> Array:
@@ -91,14 +95,15 @@ def perturbed_starts(traj: Trajectory, runs: int, perturb_m: float, seed: int) -
 
 def fly_variants(flight: Flight, fc: str, variants: list[tuple[Variant, Method]], *,
                  cfg: TrackerConfig, models: Models, runs: int = 8, perturb_m: float = 0.001,
-                 seed: int = 0, hold_s: float = 1.0, vehicle: str = "hummingbird") -> list[Run]:
+                 seed: int = 0, hold_s: float = 1.0, vehicle: str = "hummingbird",
+                 estimate: EstimateProfile = IDEAL) -> list[Run]:
     """Fly `runs` perturbed starts of `flight` under every variant; deterministic for a seed.
 
-    The perturbation (about perturb_m per axis, normal) is the same for every variant, so that
-    the variants are compared on the same eight starts.
+    The perturbation (about perturb_m per axis, normal) and the estimate's errors are the same
+    for every variant, so that the variants are compared on the same eight starts.
     """
     starts = perturbed_starts(flight.trajectory, runs, perturb_m, seed)
-    specs = [RowSpec(flight, v, method, starts[i], seed + i, i)
+    specs = [RowSpec(flight, v, method, starts[i], seed + i, i, estimate, 7919 * seed + i)
              for v, method in variants for i in range(runs)]
     return fly_rows(specs, fc, cfg=cfg, models=models, hold_s=hold_s, vehicle=vehicle)
 
@@ -113,6 +118,9 @@ def fly_rows(specs: list[RowSpec], fc: str, *, cfg: TrackerConfig, models: Model
     n_rows = len(specs)
     engine: Engine = make_engine([s.flight.faults for s in specs], vehicle=vehicle, fc=fc,
                                  start=np.array([s.start for s in specs]))
+    for row, s in enumerate(specs):
+        if not s.estimate.ideal:
+            engine.set_estimate(s.estimate, rows=[row], seed=s.estimate_seed)
     n_sub = substeps(engine, cfg.rate_hz)
     drivers = []
     for row, s in enumerate(specs):
@@ -122,14 +130,18 @@ def fly_rows(specs: list[RowSpec], fc: str, *, cfg: TrackerConfig, models: Model
                            substeps=n_sub, seed=s.seed)
         drivers.append(_Driver(s.variant, tr))
 
+    p_est = []
+
     def steer(k: int, e: Engine) -> Setpoints:
-        pos, vel = e.position, e.velocity
+        # the Trackers see what a companion receives: the published estimate, as old as it is
+        pos, vel, valid = e.estimate_position, e.estimate_velocity, e.estimate_time
+        p_est.append(pos.copy())
         r = np.empty((n_rows, 3))
         rv = np.empty((n_rows, 3))
         for row, drv in enumerate(drivers):
             before = len(drv.tracker.relearn_seconds)
             start = time.perf_counter()
-            cmd = drv.tracker.step(e.t, pos[row], vel[row])
+            cmd = drv.tracker.step(e.t, pos[row], vel[row], age_s=e.t - float(valid[row]))
             spent = time.perf_counter() - start
             if len(drv.tracker.relearn_seconds) > before:
                 spent -= drv.tracker.relearn_seconds[-1]
@@ -151,5 +163,6 @@ def fly_rows(specs: list[RowSpec], fc: str, *, cfg: TrackerConfig, models: Model
                        np.array([c.c for c in cmds]),
                        np.array([c.prediction for c in cmds]),
                        np.array([c.validation for c in cmds]), drv.relearn_at,
-                       np.array(drv.step_s), list(tr.relearn_seconds), tr.fallbacks, x_train))
+                       np.array(drv.step_s), list(tr.relearn_seconds), tr.fallbacks, x_train,
+                       np.array(p_est)[:, row]))
     return out

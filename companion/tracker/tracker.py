@@ -14,6 +14,7 @@ of the trajectory.
 
 from __future__ import annotations
 
+import math
 import time
 from dataclasses import dataclass
 
@@ -114,6 +115,7 @@ class Tracker:
         self._due = False
         self._state_ok = False
         self._a_ok = False
+        self._age = 0.0  # s, how old the last observed state was when it arrived
 
     # ------------------------------------------------------------------ state
     @property
@@ -127,8 +129,10 @@ class Tracker:
             return False
         return self.method.law in ("observed", "lookahead") or self.ready
 
-    def observe(self, t: float, p: npt.ArrayLike, v: npt.ArrayLike) -> bool:
-        """The state at step k (position m, velocity m/s, NED). True when a relearn is due."""
+    def observe(self, t: float, p: npt.ArrayLike, v: npt.ArrayLike, age_s: float = 0.0) -> bool:
+        """The state at step k (position m, velocity m/s, NED), valid age_s seconds before t
+        (the estimate's output delay and the link's). True when a relearn is due."""
+        self._age = max(0.0, float(age_s)) if math.isfinite(age_s) else 0.0
         p, v = np.asarray(p, dtype=float).copy(), np.asarray(v, dtype=float).copy()
         self._t = float(t)
         self._state_ok = bool(np.isfinite(p).all() and np.isfinite(v).all())
@@ -289,9 +293,9 @@ class Tracker:
         return self._c + clamp_norm(c - self._c, lim.correction_speed_max_m_s * self.dt)
 
     # ------------------------------------------------------------------ the evaluator's loop
-    def step(self, t: float, p: npt.ArrayLike, v: npt.ArrayLike) -> Command:
+    def step(self, t: float, p: npt.ArrayLike, v: npt.ArrayLike, age_s: float = 0.0) -> Command:
         """observe, relearn synchronously when due, command."""
-        if self.observe(t, p, v) and self.meta_model is not None:
+        if self.observe(t, p, v, age_s) and self.meta_model is not None:
             start = time.perf_counter()
             self.install(relearn(self.meta_model, self.relearn_job()))
             self.relearn_seconds.append(time.perf_counter() - start)

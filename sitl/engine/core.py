@@ -13,8 +13,9 @@ import numpy as np
 import numpy.typing as npt
 
 from sitl import layout as L
-from sitl.engine.kernel import advance_rows
+from sitl.engine.kernel import advance_rows, prime
 from sitl.engine.physics import fault_value
+from sitl.estimate import IDEAL, EstimateProfile
 from sitl.faults import Fault, write_faults
 from sitl.fcparams import FCProfile
 from sitl.vehicle import Vehicle
@@ -43,16 +44,24 @@ class SimState:
     sp: Array  # (N, N_SP) setpoint
     faults: Array  # (N, N_CH, 4) fault ramps
     gusts: Array  # (N, 3, N_GUST_COMPONENTS, 3) gust shapes
+    xe: Array  # (N, N_STATE) the estimate the controller flies on (position, velocity, attitude)
+    est: Array  # (N, N_E) the estimator's error processes
+    est_p: Array  # (N, N_EP) the estimate profile of each vehicle
+    ring: Array  # (N, delay + 1, N_R) the last estimates, for the delayed read-out
+    step: int = 0  # physics steps since the start (the ring's clock)
 
     def copy(self) -> SimState:
         return SimState(self.t, self.x.copy(), self.mem.copy(), self.sp.copy(),
-                        self.faults.copy(), self.gusts.copy())
+                        self.faults.copy(), self.gusts.copy(), self.xe.copy(), self.est.copy(),
+                        self.est_p.copy(), self.ring.copy(), self.step)
 
     def take(self, rows: npt.ArrayLike) -> SimState:
         """A state of the chosen vehicles only (rows may repeat: cloning one vehicle K times)."""
         idx = np.asarray(rows, dtype=np.intp)
         return SimState(self.t, self.x[idx].copy(), self.mem[idx].copy(), self.sp[idx].copy(),
-                        self.faults[idx].copy(), self.gusts[idx].copy())
+                        self.faults[idx].copy(), self.gusts[idx].copy(), self.xe[idx].copy(),
+                        self.est[idx].copy(), self.est_p[idx].copy(), self.ring[idx].copy(),
+                        self.step)
 
 
 @dataclass
@@ -60,6 +69,9 @@ class Engine:
     """The vehicle physics and the fixed flight controller for `n` vehicles.
 
     Units: SI throughout; positions and velocities in local NED with z = 0 at the ground.
+    `position`, `velocity`, `quaternion` are the truth; `estimate_*` what the autopilot
+    publishes (its estimator's output, `estimate_time` s when it was valid); the controller
+    flies on the estimate. With the `ideal` profile (the default) the estimate is the truth.
     """
 
     vehicle: Vehicle
@@ -84,7 +96,12 @@ class Engine:
             sp=np.full((n, L.N_SP), np.nan),
             faults=np.zeros((n, L.N_CH, 4)),
             gusts=np.zeros((n, 3, L.N_GUST_COMPONENTS, 3)),
+            xe=np.zeros((n, L.N_STATE)),
+            est=np.zeros((n, L.N_E)),
+            est_p=np.tile(IDEAL.row(0, self.dt), (n, 1)),
+            ring=np.zeros((n, 1, L.N_R)),
         )
+        self.estimates: list[EstimateProfile] = [IDEAL] * n
         for i in range(n):
             write_faults(self.state.faults, self.state.gusts, i, ())
         self.reset_on_ground(np.zeros(3))
@@ -113,6 +130,12 @@ class Engine:
         s.mem[:, L.Q_SP] = s.x[:, L.QW]
         s.mem[:, L.Q_SP + 3] = s.x[:, L.QZ]
         s.sp[:] = np.nan
+        self._prime()
+
+    def _prime(self) -> None:
+        s = self.state
+        s.est[:, L.E_NEXT] = s.t
+        prime(s.x, s.xe, s.est, s.est_p, s.faults, s.ring, s.t)
 
     def reset_on_ground(self, position: npt.ArrayLike, yaw: npt.ArrayLike = 0.0) -> None:
         """All vehicles at rest on the ground, disarmed (z is forced to 0)."""
@@ -134,6 +157,35 @@ class Engine:
         s.sp[:, L.YAW_SP] = s.mem[:, L.YAW_HOLD]
         s.sp[:, L.ARMED] = 1.0
         s.sp[:, L.IDLE] = 0.0
+
+    # ---------------------------------------------------------------- the estimate
+    def set_estimate(self, profile: EstimateProfile, rows: npt.ArrayLike | None = None,
+                     seed: int | npt.ArrayLike = 0) -> None:
+        """Fly the chosen vehicles (all by default) on estimates of `profile`; `seed` (one, or
+        one per row) draws the noise stream, the starting errors and the origin offset."""
+        idx = np.arange(self.n) if rows is None else np.atleast_1d(np.asarray(rows, dtype=np.intp))
+        seeds = np.broadcast_to(np.asarray(seed, dtype=np.int64), idx.shape)
+        s = self.state
+        for i, sd in zip(idx, seeds, strict=True):
+            s.est_p[i] = profile.row(int(sd), self.dt)
+            s.est[i] = 0.0
+            s.est[i, L.E_GM:L.E_GM + 9] = profile.initial_errors(int(sd))
+            self.estimates[int(i)] = profile
+        need = int(s.est_p[:, L.EP_DELAY].max()) + 1
+        if need != s.ring.shape[1]:
+            s.ring = np.zeros((self.n, need, L.N_R))
+        self._prime()
+
+    @property
+    def estimating(self) -> bool:
+        """Some vehicle's estimate differs from its truth (noise, offsets, delay, sensor faults)."""
+        s = self.state
+        p = s.est_p
+        if (p[:, L.EP_ON].any() or p[:, L.EP_DELAY].any()
+                or p[:, L.EP_ORIGIN:L.EP_OFFSET + 3].any()):
+            return True
+        sensor = s.faults[:, list(L.SENSOR_CHANNELS)]
+        return bool(sensor[..., L.START].any() or sensor[..., L.TARGET].any())
 
     # ---------------------------------------------------------------- faults
     def set_faults(self, faults: Sequence[Fault], rows: npt.ArrayLike | None = None) -> None:
@@ -191,17 +243,24 @@ class Engine:
         if n_steps <= 0:
             return
         s = self.state
-        args = (s.x, s.mem, s.sp, s.faults, s.gusts, self._vc, self._gains, s.t, self.dt, n_steps)
+        estimating = self.estimating
+        delaying = s.ring.shape[1] > 1
+        args = (s.x, s.xe if estimating else s.x, s.mem, s.sp, s.faults, s.gusts, s.est,
+                s.est_p, s.ring, self._vc, self._gains, s.t, s.step, self.dt, n_steps)
+        flags = (estimating, delaying)
         workers = min(self.threads or os.cpu_count() or 1, self.n)
         if workers > 1 and self.n * n_steps >= _PARALLEL_MIN_VEHICLE_STEPS:
             bounds = np.linspace(0, self.n, workers + 1).astype(int)
-            jobs = [_pool().submit(advance_rows, *args, int(a), int(b))
+            jobs = [_pool().submit(advance_rows, *args, int(a), int(b), *flags)
                     for a, b in itertools.pairwise(bounds)]
             for job in jobs:
                 job.result()
         else:
-            advance_rows(*args, 0, self.n)
+            advance_rows(*args, 0, self.n, *flags)
+        if not estimating:  # keep the estimate current for the read-outs: it is the truth
+            s.xe[:] = s.x
         s.t += n_steps * self.dt
+        s.step += n_steps
 
     # ---------------------------------------------------------------- read-outs (views)
     @property
@@ -257,6 +316,51 @@ class Engine:
     def contact_time(self) -> Array:
         """(N,) s of continuous rest on the ground (0 while airborne)."""
         return self.state.mem[:, L.CONTACT_T]
+
+    @property
+    def sensed_position(self) -> Array:
+        """(N, 3) m, NED: the estimate the controller flies on now (no output delay)."""
+        return self.state.xe[:, L.PX:L.PZ + 1]
+
+    @property
+    def sensed_velocity(self) -> Array:
+        return self.state.xe[:, L.VX:L.VZ + 1]
+
+    @property
+    def sensed_quaternion(self) -> Array:
+        return self.state.xe[:, L.QW:L.QZ + 1]
+
+    def _published(self) -> Array:
+        """(N, N_R) the estimate as it leaves the vehicle: valid `delay` physics steps ago."""
+        s = self.state
+        slots = (s.step - s.est_p[:, L.EP_DELAY].astype(np.intp)) % s.ring.shape[1]
+        return s.ring[np.arange(self.n), slots]
+
+    @property
+    def estimate_position(self) -> Array:
+        """(N, 3) m, NED: the published estimate (what telemetry and a companion receive)."""
+        if self.state.ring.shape[1] > 1:
+            return self._published()[:, L.R_P:L.R_P + 3]
+        return self.sensed_position
+
+    @property
+    def estimate_velocity(self) -> Array:
+        if self.state.ring.shape[1] > 1:
+            return self._published()[:, L.R_V:L.R_V + 3]
+        return self.sensed_velocity
+
+    @property
+    def estimate_quaternion(self) -> Array:
+        if self.state.ring.shape[1] > 1:
+            return self._published()[:, L.R_Q:L.R_Q + 4]
+        return self.sensed_quaternion
+
+    @property
+    def estimate_time(self) -> Array:
+        """(N,) s: the simulated time at which each vehicle's published estimate was valid."""
+        if self.state.ring.shape[1] > 1:
+            return self._published()[:, L.R_T]
+        return np.full(self.n, self.state.t)
 
     def euler(self) -> Array:
         """(N, 3) roll, pitch, yaw (rad, ZYX)."""

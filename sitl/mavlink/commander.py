@@ -113,7 +113,7 @@ class Commander:
             return "vehicle not landed"
         if self.battery < self.params["BAT_CRIT_THR"]:
             return "battery critically low"
-        if self._outside_fence(self.engine.position[0]):
+        if self._outside_fence(self.engine.sensed_position[0]):
             return "vehicle outside the geofence"
         if self.mode in (FlightMode.AUTO_LAND, FlightMode.AUTO_RTL):
             return f"mode {self.mode.name} is not armable"
@@ -135,7 +135,7 @@ class Commander:
         self._landed_for = 0.0
         self.failsafe = False
         if self.landed:
-            self.home = np.array(self.engine.position[0])  # PX4 sets home where it arms
+            self.home = np.array(self.engine.sensed_position[0])  # PX4 sets home where it arms
             self.home_changed = True
         self.emit(mav.MAV_SEVERITY_INFO, "Armed by external command")
         if self.mode != FlightMode.OFFBOARD:
@@ -241,7 +241,7 @@ class Commander:
         if self._task is None:
             self._enter(FlightMode.AUTO_LOITER)
         assert self._task is not None
-        sp = self._task.step(t, self.engine.position[0], dt)
+        sp = self._task.step(t, self.engine.sensed_position[0], dt)
         if self._task.done and isinstance(self._task, Takeoff):
             self._enter(FlightMode.AUTO_LOITER, target=self._task.target)
         return sp
@@ -250,10 +250,10 @@ class Commander:
     @property
     def yaw(self) -> float:
         """Current heading, rad."""
-        return float(yaw_of(*(float(c) for c in self.engine.quaternion[0])))
+        return float(yaw_of(*(float(c) for c in self.engine.sensed_quaternion[0])))
 
     def _position(self) -> tuple[float, float, float]:
-        p = self.engine.position[0]
+        p = self.engine.sensed_position[0]
         return (float(p[0]), float(p[1]), float(p[2]))
 
     def _enter(self, mode: FlightMode, target: tuple[float, float, float] | None = None) -> None:
@@ -314,7 +314,7 @@ class Commander:
         return bool(vertical > 0 and -float(d[2]) > vertical)
 
     def _check_fence(self) -> None:
-        breached = self._outside_fence(self.engine.position[0])
+        breached = self._outside_fence(self.engine.sensed_position[0])
         if breached and not self._fence_breached:
             action = int(self.params["GF_ACTION"])
             if action > 0:

@@ -194,7 +194,7 @@ class Dispatcher:
     def set_position_target(self, _link: Link, msg: Any) -> None:
         if not self.for_us(msg):
             return
-        sp = setpoint_from_local_ned(msg, self.server.engine.position[0], self.commander.yaw)
+        sp = setpoint_from_local_ned(msg, self.server.engine.sensed_position[0], self.commander.yaw)
         if isinstance(sp, str):
             self.ignored[f"SET_POSITION_TARGET_LOCAL_NED ({sp})"] = (
                 self.ignored.get(f"SET_POSITION_TARGET_LOCAL_NED ({sp})", 0) + 1)

@@ -22,6 +22,7 @@ from sitl.fcparams import load_fc
 from sitl.mavlink.commander import Commander
 from sitl.mavlink.handlers import Dispatcher
 from sitl.mavlink.link import Address, Link
+from sitl.estimate import IDEAL, EstimateProfile, estimate_label, load_estimate, shipped_estimates
 from sitl.mavlink.params import load_param_table
 from sitl.mavlink.telemetry import STREAMABLE, StreamSchedule, Telemetry
 from sitl.mavlink.tlog import TlogWriter
@@ -34,7 +35,10 @@ SIM_CHANNELS = {"SIM_THR_EFF1": L.CH_THRUST, "SIM_THR_EFF2": L.CH_THRUST + 1,
                 "SIM_THR_EFF3": L.CH_THRUST + 2, "SIM_THR_EFF4": L.CH_THRUST + 3,
                 "SIM_ROLL_BIAS": L.CH_ROLL_BIAS, "SIM_PITCH_BIAS": L.CH_PITCH_BIAS,
                 "SIM_WIND_N": L.CH_WIND, "SIM_WIND_E": L.CH_WIND + 1, "SIM_WIND_D": L.CH_WIND + 2,
-                "SIM_WIND_GUST": L.CH_GUST}
+                "SIM_WIND_GUST": L.CH_GUST, "SIM_EST_BIAS_N": L.CH_EST_BIAS,
+                "SIM_EST_BIAS_E": L.CH_EST_BIAS + 1, "SIM_EST_BIAS_D": L.CH_EST_BIAS + 2}
+# PX4's board-rotation offsets are in degrees; the engine's channels in radians
+SENS_CHANNELS = {"SENS_BOARD_X_OFF": L.CH_BOARD_ROLL, "SENS_BOARD_Y_OFF": L.CH_BOARD_PITCH}
 _BEHIND_RESYNC_S = 0.5  # wall seconds behind schedule before the clock stops catching up
 
 
@@ -63,6 +67,8 @@ class ServerOptions:
     gcs_remote: Address | None = None  # default 127.0.0.1:14550
     sim_config: Path | None = None
     param_file: Path | None = None
+    estimate: EstimateProfile = IDEAL  # what the controller and the telemetry see
+    estimate_seed: int | None = None  # the estimate's noise stream (default: the instance)
 
     def __post_init__(self) -> None:
         if not 0 <= self.instance <= 253:
@@ -100,6 +106,8 @@ class SitlServer:
         self.engine.reset_on_ground(np.zeros(3))
         self.engine.warm_up()  # compile before listening: the first heartbeat means "ready"
         self.engine.set_faults(o.faults)
+        self.estimate_seed = o.instance if o.estimate_seed is None else o.estimate_seed
+        self.engine.set_estimate(o.estimate, seed=self.estimate_seed)
         if not any(isinstance(f, Wind) for f in o.faults):  # so SIM_WIND_GUST can switch gusts on
             self.engine.state.gusts[0] = Wind(seed=o.instance).gust_shape()
         self.params.force("MAV_SYS_ID", self.system_id)
@@ -107,6 +115,15 @@ class SitlServer:
         for name, ch in SIM_CHANNELS.items():  # a ground station reads the configured faults
             self.params.force(name, float(self.engine.state.faults[0, ch, L.TARGET]))
             self.params.on_change(name, self._sim_param_hook(ch))
+        for name, ch in SENS_CHANNELS.items():
+            self.params.force(name, math.degrees(float(self.engine.state.faults[0, ch, L.TARGET])))
+            self.params.on_change(name, self._sim_param_hook(ch, scale=math.pi / 180.0))
+        self.estimates = shipped_estimates()
+        if o.estimate.name in self.estimates:
+            self.params.force("SIM_EST_PROF", self.estimates.index(o.estimate.name))
+        self.params.force("SIM_EST_DELAY", o.estimate.delay_s)
+        self.params.on_change("SIM_EST_PROF", self._estimate_hook)
+        self.params.on_change("SIM_EST_DELAY", self._estimate_hook)
         self.commander = Commander(self.engine, self.params, self.statustext,
                                    self.config.land_detect_s, self.config.home.altitude_m)
         self.telemetry = Telemetry(self.engine, self.commander, self.config, self.vehicle,
@@ -120,11 +137,24 @@ class SitlServer:
         self.paced_until: tuple[float, float] | None = None  # the same when pacing stopped
         self.started_wall: float | None = None
 
-    def _sim_param_hook(self, channel: int) -> Any:
+    def _sim_param_hook(self, channel: int, scale: float = 1.0) -> Any:
         def hook(value: float) -> None:
-            self.engine.set_channel(channel, value, self.params["SIM_FLT_RAMP"])
-            log.info("fault channel %d -> %g", channel, value)
+            self.engine.set_channel(channel, value * scale, self.params["SIM_FLT_RAMP"])
+            log.info("fault channel %d -> %g", channel, value * scale)
         return hook
+
+    def _estimate_hook(self, _value: float) -> None:
+        """SIM_EST_PROF (a shipped profile's index) or SIM_EST_DELAY (s) changed: the estimator
+        switches at once, its noise stream continuing from the same seed."""
+        index = int(self.params["SIM_EST_PROF"])
+        if not 0 <= index < len(self.estimates):
+            log.warning("SIM_EST_PROF %d: no such profile (0..%d)", index, len(self.estimates) - 1)
+            return
+        profile = load_estimate(self.estimates[index]).with_delay(
+            float(self.params["SIM_EST_DELAY"]))
+        self.engine.set_estimate(profile, seed=self.estimate_seed)
+        self.statustext(6, f"estimate {estimate_label(profile)}")
+        log.info("estimate -> %s", estimate_label(profile))
 
     # ------------------------------------------------------------------ helpers for handlers
     def message_name(self, msg_id: float) -> str | None:

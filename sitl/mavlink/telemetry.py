@@ -8,6 +8,7 @@ from collections.abc import Callable, Mapping
 from typing import Any
 
 import numpy as np
+import numpy.typing as npt
 from pymavlink.dialects.v20 import common as mav
 
 from sitl import __version__
@@ -19,6 +20,7 @@ from sitl.mavlink.commander import Commander
 from sitl.mavlink.geo import ned_to_global
 from sitl.vehicle import Vehicle
 
+Array = npt.NDArray[np.float64]
 _NAN21 = [math.nan] * 21
 _SENSORS = (mav.MAV_SYS_STATUS_SENSOR_3D_GYRO | mav.MAV_SYS_STATUS_SENSOR_3D_ACCEL
             | mav.MAV_SYS_STATUS_SENSOR_3D_MAG | mav.MAV_SYS_STATUS_SENSOR_ABSOLUTE_PRESSURE
@@ -81,12 +83,27 @@ class Telemetry:
     def time_usec(self) -> int:
         return int(self.engine.t * 1e6)
 
+    # The state messages carry the estimate, stamped with the time it was valid (PX4 stamps
+    # vehicle_local_position with the EKF's sample time): older than now by the output delay.
+    @property
+    def estimate_ms(self) -> int:
+        return int(round(float(self.engine.estimate_time[0]) * 1000.0)) & 0xFFFFFFFF
+
+    @property
+    def estimate_us(self) -> int:
+        return int(round(float(self.engine.estimate_time[0]) * 1e6))
+
+    def _state(self) -> tuple[Array, Array, Array]:
+        """The published estimate: position (m, NED), velocity (m/s), attitude quaternion."""
+        e = self.engine
+        return e.estimate_position[0], e.estimate_velocity[0], e.estimate_quaternion[0]
+
     def _global(self, x: float, y: float, z: float) -> tuple[float, float, float]:
         h = self.config.home
         return ned_to_global(x, y, z, h.latitude_deg, h.longitude_deg, h.altitude_m)
 
     def _euler(self) -> tuple[float, float, float]:
-        r, p, y = quat_to_euler(self.engine.quaternion[0])
+        r, p, y = quat_to_euler(self.engine.estimate_quaternion[0])
         return float(r), float(p), float(y)
 
     def _battery_electrics(self) -> tuple[float, float]:
@@ -122,36 +139,36 @@ class Telemetry:
                                                       self.commander.landed_state)
 
     def local_position_ned(self) -> Any:
-        p, v = self.engine.position[0], self.engine.velocity[0]
-        return mav.MAVLink_local_position_ned_message(self.time_boot_ms, *map(float, p),
+        p, v, _ = self._state()
+        return mav.MAVLink_local_position_ned_message(self.estimate_ms, *map(float, p),
                                                       *map(float, v))
 
     def global_position_int(self) -> Any:
-        p, v = self.engine.position[0], self.engine.velocity[0]
+        p, v, _ = self._state()
         lat, lon, alt = self._global(*map(float, p))
         home_alt = self._global(*map(float, self.commander.home))[2]
         hdg = round(math.degrees(self._euler()[2]) * 100) % 36000
         return mav.MAVLink_global_position_int_message(
-            self.time_boot_ms, round(lat * 1e7), round(lon * 1e7), int(alt * 1000),
+            self.estimate_ms, round(lat * 1e7), round(lon * 1e7), int(alt * 1000),
             int((alt - home_alt) * 1000), *(round(float(c) * 100) for c in v), hdg)
 
     def attitude(self) -> Any:
         w = self.engine.body_rates[0]
-        return mav.MAVLink_attitude_message(self.time_boot_ms, *self._euler(), *map(float, w))
+        return mav.MAVLink_attitude_message(self.estimate_ms, *self._euler(), *map(float, w))
 
     def attitude_quaternion(self) -> Any:
-        q, w = self.engine.quaternion[0], self.engine.body_rates[0]
-        return mav.MAVLink_attitude_quaternion_message(self.time_boot_ms, *map(float, q),
+        q, w = self.engine.estimate_quaternion[0], self.engine.body_rates[0]
+        return mav.MAVLink_attitude_quaternion_message(self.estimate_ms, *map(float, q),
                                                        *map(float, w), [0.0, 0.0, 0.0, 0.0])
 
     def odometry(self) -> Any:
         e = self.engine
-        q = e.quaternion[0]
+        p, v, q = self._state()
         r = np.array(rot(*map(float, q))).reshape(3, 3)
-        v_body = r.T @ e.velocity[0]
+        v_body = r.T @ v
         return mav.MAVLink_odometry_message(
-            self.time_usec, mav.MAV_FRAME_LOCAL_NED, mav.MAV_FRAME_BODY_FRD,
-            *map(float, e.position[0]), [float(c) for c in q], *map(float, v_body),
+            self.estimate_us, mav.MAV_FRAME_LOCAL_NED, mav.MAV_FRAME_BODY_FRD,
+            *map(float, p), [float(c) for c in q], *map(float, v_body),
             *map(float, e.body_rates[0]), _NAN21, _NAN21, 0, mav.MAV_ESTIMATOR_TYPE_NAIVE, 100)
 
     def position_target(self) -> Any:
@@ -169,15 +186,15 @@ class Telemetry:
                                                    float(self.engine.thrust_setpoint[0]))
 
     def vfr_hud(self) -> Any:
-        v = self.engine.velocity[0]
-        alt = self._global(*map(float, self.engine.position[0]))[2]
+        p, v, _ = self._state()
+        alt = self._global(*map(float, p))[2]
         heading = round(math.degrees(self._euler()[2])) % 360
         throttle = round(100 * float(self.engine.thrust_setpoint[0]))
         speed = float(np.hypot(v[0], v[1]))
         return mav.MAVLink_vfr_hud_message(speed, speed, heading, throttle, alt, -float(v[2]))
 
     def gps_raw_int(self) -> Any:
-        p, v = self.engine.position[0], self.engine.velocity[0]
+        p, v, _ = self._state()
         lat, lon, alt = self._global(*map(float, p))
         cog = round(math.degrees(math.atan2(v[1], v[0])) * 100) % 36000
         return mav.MAVLink_gps_raw_int_message(

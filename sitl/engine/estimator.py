@@ -1,0 +1,112 @@
+"""The estimator's output: what the flight controller and the telemetry see instead of the truth.
+
+A vehicle's estimate is its true state plus an error: per axis group (position horizontal and
+vertical, velocity horizontal and vertical, attitude) a first-order Gauss-Markov part (sigma,
+correlation time) and a white part held over one estimator period (EKF2 publishes at 100 Hz),
+plus a constant offset, the local origin (where the estimate had its first fix) and the
+sensor-side faults (a position bias; an IMU mount rotation the estimator does not know about,
+PX4's SENS_BOARD_X_OFF / Y_OFF). Rates come from the gyro and are taken as exact.
+
+The noise is a counter-based stream per vehicle (a hash of the vehicle's seed and the update
+count), so a vehicle's estimate does not depend on which other vehicles share its batch, on the
+thread that stepped it, or on how the steps were split into advance() calls.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import numpy.typing as npt
+from numba import njit
+
+from sitl import layout as L
+from sitl.engine.physics import fault_value
+from sitl.engine.quat import euler_to_quat, qmul
+
+Array = npt.NDArray[np.float64]
+
+_M1 = np.uint64(0xBF58476D1CE4E5B9)
+_M2 = np.uint64(0x94D049BB133111EB)
+_GOLDEN = np.uint64(0x9E3779B97F4A7C15)
+_S30, _S27, _S31, _S11 = np.uint64(30), np.uint64(27), np.uint64(31), np.uint64(11)
+_TWO_M53 = 1.0 / 9007199254740992.0
+# the group of each of the nine error components: position x, y, z, velocity x, y, z, attitude
+_GROUP = (0, 0, 1, 2, 2, 3, 4, 4, 4)
+
+
+@njit(cache=True, inline="always")
+def _splitmix(z: np.uint64) -> np.uint64:
+    z = (z ^ (z >> _S30)) * _M1
+    z = (z ^ (z >> _S27)) * _M2
+    return z ^ (z >> _S31)
+
+
+@njit(cache=True, inline="always")
+def _uniform(key: np.uint64, n: np.uint64) -> float:
+    """A uniform number in (0, 1), the n-th of the stream `key`."""
+    return (float(_splitmix(key + n * _GOLDEN) >> _S11) + 0.5) * _TWO_M53
+
+
+@njit(cache=True, inline="always")
+def normal_pair(seed: float, count: float, j: int) -> tuple[float, float]:
+    """Two independent standard normals, pair j of update `count` of stream `seed` (Box-Muller)."""
+    key = np.uint64(np.int64(seed))
+    n = np.uint64(np.int64(count)) * np.uint64(16) + np.uint64(2 * j)
+    u1 = _uniform(key, n)
+    u2 = _uniform(key, n + np.uint64(1))
+    r = math.sqrt(-2.0 * math.log(u1))
+    return r * math.cos(2.0 * math.pi * u2), r * math.sin(2.0 * math.pi * u2)
+
+
+@njit(cache=True)
+def update_errors(i: int, E: Array, P: Array) -> None:
+    """One estimator period: the Gauss-Markov parts decay and are driven, the white part redrawn."""
+    period = P[i, L.EP_PERIOD]
+    count = E[i, L.E_COUNT] + 1.0
+    E[i, L.E_COUNT] = count
+    for j in range(9):
+        a, b = normal_pair(P[i, L.EP_SEED], count, j)
+        g = _GROUP[j]
+        sigma = P[i, L.EP_GM_SIGMA + g]
+        tau = P[i, L.EP_GM_TAU + g]
+        if sigma > 0.0 and tau > 0.0:
+            phi = math.exp(-period / tau)
+            E[i, L.E_GM + j] = phi * E[i, L.E_GM + j] + sigma * math.sqrt(1.0 - phi * phi) * a
+        else:
+            E[i, L.E_GM + j] = 0.0
+        E[i, L.E_WHITE + j] = P[i, L.EP_WHITE + g] * b
+
+
+@njit(cache=True)
+def sense(i: int, X: Array, XE: Array, E: Array, P: Array, F: Array, t: float) -> None:
+    """Vehicle i's estimate at time t (s) into XE[i]: the state its controller flies on."""
+    if P[i, L.EP_ON] > 0.5:
+        while t >= E[i, L.E_NEXT]:
+            update_errors(i, E, P)
+            E[i, L.E_NEXT] += P[i, L.EP_PERIOD]
+    for k in range(3):
+        XE[i, L.PX + k] = (X[i, L.PX + k] + P[i, L.EP_ORIGIN + k] + P[i, L.EP_OFFSET + k]
+                           + fault_value(F, i, L.CH_EST_BIAS + k, t)
+                           + E[i, L.E_GM + k] + E[i, L.E_WHITE + k])
+        XE[i, L.VX + k] = X[i, L.VX + k] + E[i, L.E_GM + 3 + k] + E[i, L.E_WHITE + 3 + k]
+        XE[i, L.WX + k] = X[i, L.WX + k]
+    roll = (E[i, L.E_GM + 6] + E[i, L.E_WHITE + 6]
+            + fault_value(F, i, L.CH_BOARD_ROLL, t))
+    pitch = (E[i, L.E_GM + 7] + E[i, L.E_WHITE + 7]
+             + fault_value(F, i, L.CH_BOARD_PITCH, t))
+    yaw = E[i, L.E_GM + 8] + E[i, L.E_WHITE + 8]
+    ew, ex, ey, ez = euler_to_quat(roll, pitch, yaw)  # the error, in the body frame
+    qw, qx, qy, qz = qmul(X[i, L.QW], X[i, L.QX], X[i, L.QY], X[i, L.QZ], ew, ex, ey, ez)
+    XE[i, L.QW], XE[i, L.QX], XE[i, L.QY], XE[i, L.QZ] = qw, qx, qy, qz
+
+
+@njit(cache=True, inline="always")
+def publish(i: int, XE: Array, R: Array, slot: int, t: float) -> None:
+    """Record the estimate of time t in the ring slot (the delayed output reads it later)."""
+    R[i, slot, L.R_T] = t
+    for k in range(3):
+        R[i, slot, L.R_P + k] = XE[i, L.PX + k]
+        R[i, slot, L.R_V + k] = XE[i, L.VX + k]
+    for k in range(4):
+        R[i, slot, L.R_Q + k] = XE[i, L.QW + k]
