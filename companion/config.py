@@ -59,6 +59,9 @@ class Method(_Strict):
     velocity: Literal["difference", "feedforward"] = "difference"
     monitor: Monitor | None = None
     lookahead: Lookahead | None = None
+    # compensate: the state's age (the estimate's delay and the link's) is read, samples pair
+    # each state with the setpoint that drove it, forecasts start when the state was valid
+    latency: Literal["ignore", "compensate"] = "ignore"
     profiles: dict[str, Profile] = {}
 
     def for_profile(self, fc: str | None) -> Method:

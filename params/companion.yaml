@@ -30,6 +30,7 @@ methods:
     gains: {kp: 1.0, ki: 0.1, kd: 0.5}   # non-learned rule flies (kp, kd used only then; ki always)
     velocity: feedforward      # r_v(k+1) = v_d(k+1) + (c(k+1) - c(k)) / dt
     monitor: {delta_m: 0.02, relearn: true}
+    latency: compensate        # forecasts start when the state was valid (its telemetry time)
     lookahead:
       horizon: 8               # steps (0.4 s at 20 Hz): the PD profile has answered a change by then
       step_gain: 0.4           # share of the forecast error corrected per step

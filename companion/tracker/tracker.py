@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import math
 import time
+from collections import deque
 from dataclasses import dataclass
 
 import numpy as np
@@ -32,6 +33,7 @@ from companion.trajectory import Trajectory
 
 Array = npt.NDArray[np.float64]
 NAN3 = np.full(3, np.nan)
+MAX_LAG_STEPS = 10  # a state older than this many steps is used as if it were that old
 
 
 @dataclass(frozen=True)
@@ -110,6 +112,13 @@ class Tracker:
         self._c = np.zeros(3)
         self._sent: _Sent | None = None
         self._validation = NAN3
+        # Latency (methods with `latency: compensate`): the observed state is `_lag` steps old.
+        # The setpoints sent since it was valid are known, so samples pair each state with the
+        # setpoint that really drove it, and forecasts start from it through those setpoints.
+        self._lag = 0
+        self._log: deque[tuple[int, Array, Array, Array]] = deque(maxlen=MAX_LAG_STEPS + 2)
+        self._validations: deque[tuple[int, Array]] = deque(maxlen=MAX_LAG_STEPS + 2)
+        self._last_r: Array | None = None
         self._model_broke = False  # the last command's model gave a NaN or absurd prediction
         self._valid: bool | None = None
         self._due = False
@@ -133,6 +142,8 @@ class Tracker:
         """The state at step k (position m, velocity m/s, NED), valid age_s seconds before t
         (the estimate's output delay and the link's). True when a relearn is due."""
         self._age = max(0.0, float(age_s)) if math.isfinite(age_s) else 0.0
+        if self.method.latency == "compensate":
+            self._lag = min(MAX_LAG_STEPS, round(self._age / self.dt))
         p, v = np.asarray(p, dtype=float).copy(), np.asarray(v, dtype=float).copy()
         self._t = float(t)
         self._state_ok = bool(np.isfinite(p).all() and np.isfinite(v).all())
@@ -148,8 +159,8 @@ class Tracker:
             monitor = self.method.monitor
             if monitor is not None and self._model_broke:
                 self._valid = False  # a NaN or absurd prediction is a wrong one: relearn
-            elif monitor is not None and not np.isnan(self._validation).any():
-                miss = np.abs(self._validation - p)  # max first: a wild model's square overflows
+            elif monitor is not None and not np.isnan(validation := self._validation_of(p)).any():
+                miss = np.abs(validation - p)  # max first: a wild model's square overflows
                 self._valid = bool(miss.max() <= monitor.delta_m
                                    and miss @ miss <= monitor.delta_m ** 2)
         self._p, self._v, self._a, self._v_prev = p, v, a, v
@@ -173,6 +184,36 @@ class Tracker:
             self._due = True
         return self._due
 
+    def _validation_of(self, p: Array) -> Array:
+        """The validation prediction made for the state just observed (made _lag + 1 steps ago)."""
+        if self._lag == 0:
+            return self._validation
+        made_at = self._k - self._lag - 1
+        for k, value in self._validations:
+            if k == made_at:
+                return value
+        return NAN3
+
+    def _pending(self) -> tuple[Array, Array, Array]:
+        """The setpoints sent since the observed state was valid: (lag, 3) each."""
+        if self._lag == 0:
+            return np.empty((0, 3)), np.empty((0, 3)), np.empty((0, 3))
+        first = self._k - self._lag
+        rows = [e for e in self._log if e[0] >= first]
+        if len(rows) < self._lag:  # the flight is younger than the lag: nothing to replay
+            return np.empty((0, 3)), np.empty((0, 3)), np.empty((0, 3))
+        return (np.array([e[1] for e in rows]), np.array([e[2] for e in rows]),
+                np.array([e[3] for e in rows]))
+
+    def _driving(self, r: Array, r_v: Array, ref_a: Array) -> tuple[Array, Array, Array]:
+        """The setpoint that drives the observed state to the next observed one (sent _lag
+        steps ago; without a lag, the one being sent now)."""
+        if self._lag > 0:
+            for k, sp, sp_v, a in self._log:
+                if k == self._k - self._lag:
+                    return sp, sp_v, a
+        return r, r_v, ref_a
+
     def _record(self, p: Array, v: Array) -> None:
         s = self._sent
         if s is None or self.history is None or self.meta_model is None or not s.has_accel:
@@ -181,7 +222,7 @@ class Tracker:
         one = StepInputs(s.p[None], s.v[None], s.a[None], s.sp[None], s.sp_v[None],
                          s.prev_sp[None], s.prev_sp_v[None], s.ref_a[None])
         self.history.append(fs.x(one)[0], fs.y(s.p[None], s.v[None], p[None], v[None], self.dt)[0],
-                            self._k - 1)
+                            self._k - 1 - self._lag)
 
     def _integrate(self, d: Array) -> None:
         ki = self.method.gains.ki
@@ -212,6 +253,7 @@ class Tracker:
         prev_sp = self._sent.sp if self._sent is not None else pd_
         prev_sp_v = self._sent.sp_v if self._sent is not None else vd_
         now = Now(self._p, self._v, self._a, prev_sp, prev_sp_v)
+        pending = self._pending()
         c = np.zeros(3)
         if not self._state_ok or law == "none":
             pass
@@ -229,26 +271,30 @@ class Tracker:
         elif law == "lookahead":
             c = pid(self._d, self._d_prev, self._integral, self.method.gains)
             if self.predictor is not None:  # from K samples on, the look-ahead takes over from c(k)
-                c, prediction, fallback = self._lookahead(now, t_next, c)
+                c, prediction, fallback = self._lookahead(now, t_next, c, pending)
         c = self._limit(c * self._mask)
         r = pd_ + c
-        if self.method.velocity == "feedforward" or self._sent is None or not self.correcting:
+        if self.method.velocity == "feedforward" or self._last_r is None or not self.correcting:
             r_v = vd_ + (c - self._c) / self.dt
         else:  # the paper: r_v(k+1) = (r(k+1) - r(k)) / dt
-            r_v = (r - self._sent.sp) / self.dt
+            r_v = (r - self._last_r) / self.dt
         r_v = clamp_norm(r_v, lim.speed_max_m_s)
         validation = NAN3
         self._model_broke = fallback
         if self.predictor is not None and self._state_ok and law != "none":
-            validation = self._predict(now, r, r_v, ad_)
+            validation = self._predict(now, r, r_v, ad_, pending)
             if not np.isfinite(validation).all():
                 validation = NAN3
                 self._model_broke = True
         self.fallbacks += fallback
         self._validation = validation
+        self._validations.append((self._k, validation))
+        self._log.append((self._k, r, r_v, ad_))
+        self._last_r = r
         self._c = c
         if self._state_ok:
-            self._sent = _Sent(self._p, self._v, self._a, r, r_v, prev_sp, prev_sp_v, ad_,
+            sp, sp_v, sp_a = self._driving(r, r_v, ad_)
+            self._sent = _Sent(self._p, self._v, self._a, sp, sp_v, prev_sp, prev_sp_v, sp_a,
                                has_accel=self._a_ok)
         self._k += 1
         phase = ("uncorrected" if law == "none" else
@@ -259,28 +305,42 @@ class Tracker:
     def _hint(self) -> float:
         return self._t if self._progress is None else self._progress
 
-    def _predict(self, now: Now, sp: Array, sp_v: Array, ref_a: Array) -> Array:
+    def _predict(self, now: Now, sp: Array, sp_v: Array, ref_a: Array,
+                 pending: tuple[Array, Array, Array] | None = None) -> Array:
+        """p~(k+1) under sp: from the observed state through the pending setpoints, if any."""
         assert self.predictor is not None
-        out: Array = self.predictor.rollout(now, sp[None, None], sp_v[None, None],
-                                            ref_a[None, None])[0, 0]
-        return out
+        if pending is None or len(pending[0]) == 0:
+            out: Array = self.predictor.rollout(now, sp[None, None], sp_v[None, None],
+                                                ref_a[None, None])[0, 0]
+            return out
+        seq = [np.vstack([q, x[None]]) for q, x in zip(pending, (sp, sp_v, ref_a), strict=True)]
+        with np.errstate(all="ignore"):
+            path = self.predictor.rollout(now, seq[0][None], seq[1][None], seq[2][None])[0]
+        return np.asarray(path[-1])
 
-    def _absurd(self, prediction: Array) -> bool:
+    def _absurd(self, prediction: Array, steps: int = 1) -> bool:
         if not np.isfinite(prediction).all():
             return True
-        drift = np.abs(prediction - self._p - self._v * self.dt)
+        drift = np.abs(prediction - self._p - self._v * self.dt * steps)
         limit = self.cfg.limits.prediction_jump_max_m
         return bool(drift.max() > limit or drift @ drift > limit * limit)
 
-    def _lookahead(self, now: Now, t_next: float, rule: Array) -> tuple[Array, Array, bool]:
-        """The next correction from the model's forecast over the horizon, the correction held."""
+    def _lookahead(self, now: Now, t_next: float, rule: Array,
+                   pending: tuple[Array, Array, Array]) -> tuple[Array, Array, bool]:
+        """The next correction from the model's forecast over the horizon, the correction held;
+        with a lag, the forecast starts at the observed state and replays the pending setpoints."""
         la = self.method.lookahead
         assert la is not None
         assert self.predictor is not None
         p_d, v_d, a_d = self.trajectory.sample(t_next + self.dt * np.arange(la.horizon))
+        lag = len(pending[0])
+        sp, sp_v, sp_a = p_d + self._c, v_d, a_d
+        if lag:
+            sp, sp_v, sp_a = (np.vstack([q, x]) for q, x in zip(pending, (sp, sp_v, sp_a),
+                                                                strict=True))
         with np.errstate(all="ignore"):
-            expected = self.predictor.rollout(now, (p_d + self._c)[None], v_d[None], a_d[None])[0]
-        if not np.isfinite(expected).all() or self._absurd(expected[0]):
+            expected = self.predictor.rollout(now, sp[None], sp_v[None], sp_a[None])[0][lag:]
+        if not np.isfinite(expected).all() or self._absurd(expected[0], lag + 1):
             return rule, expected[0], True  # the guard: the non-learned rule flies this step
         c = lookahead_step(self._c, p_d, expected, self._d, self._mask, la.step_gain,
                            self.method.gains.ki)
