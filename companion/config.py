@@ -62,6 +62,9 @@ class Method(_Strict):
     # compensate: the state's age (the estimate's delay and the link's) is read, samples pair
     # each state with the setpoint that drove it, forecasts start when the state was valid
     latency: Literal["ignore", "compensate"] = "ignore"
+    # scenario: the axes the scenario asks for (the paper corrects only x-y on its roll-bias
+    # experiments); xyz: every axis, always (the product: every row is scored in 3-D)
+    axes: Literal["scenario", "xyz"] = "scenario"
     profiles: dict[str, Profile] = {}
 
     def for_profile(self, fc: str | None) -> Method:

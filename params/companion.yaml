@@ -20,6 +20,7 @@ methods:
   no_predictor:                # the paper's PID rule on the observed deviation d(k), no network
     law: observed
     gains: {kp: 1.0, ki: 0.1, kd: 0.5}
+    axes: xyz                  # the honest baseline corrects what best corrects
   paper:                       # the method as published (section IV-C)
     law: paper
     gains: {kp: 1.0, ki: 0.1, kd: 0.5}
@@ -31,6 +32,7 @@ methods:
     velocity: feedforward      # r_v(k+1) = v_d(k+1) + (c(k+1) - c(k)) / dt
     monitor: {delta_m: 0.02, relearn: true}
     latency: compensate        # forecasts start when the state was valid (its telemetry time)
+    axes: xyz                  # z corrected on every scenario (the paper's roll-bias runs: x-y)
     lookahead:
       horizon: 8               # steps (0.4 s at 20 Hz): the PD profile has answered a change by then
       step_gain: 0.4           # share of the forecast error corrected per step

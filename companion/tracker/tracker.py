@@ -91,6 +91,7 @@ class Tracker:
         if self.meta_model is not None and la is not None and la.before_k == "prior":
             # the meta-learned prior predicts before K samples exist (it is a model too)
             self.predictor = ModelPredictor(self.meta_model)
+        correct_z = correct_z or method.axes == "xyz"
         self.axes = np.array([0, 1, 2] if correct_z else [0, 1])
         self._mask = np.zeros(3)
         self._mask[self.axes] = 1.0
