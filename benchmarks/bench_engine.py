@@ -5,10 +5,12 @@ from __future__ import annotations
 import time
 from collections.abc import Callable
 
+import numpy as np
 from pymavlink.dialects.v20 import common as mav
 
 from sitl.batch import Setpoints, fly, make_engine
 from sitl.engine import Engine
+from sitl.estimate import parse_estimate
 from sitl.faults import ThrustLoss
 from sitl.fcparams import load_fc
 from sitl.mavlink.server import ServerOptions, SitlServer
@@ -62,8 +64,9 @@ def server_step(sim_s: float) -> float:
     return sim_s / best_of(3, once)
 
 
-def batch(n: int, sim_s: float, threads: int) -> float:
-    """Vehicle-seconds per wall second: n faulty vehicles along a line, 20 Hz setpoints."""
+def batch(n: int, sim_s: float, threads: int, estimate: str = "ideal") -> float:
+    """Vehicle-seconds per wall second: n faulty vehicles along a line, 20 Hz setpoints, flying
+    on estimates of `estimate` (ideal: the truth)."""
     def line(t: float) -> Setpoints:
         return Setpoints(position=[0.5 * t, 0.0, -1.0], velocity=[0.5, 0.0, 0.0])
 
@@ -72,6 +75,8 @@ def batch(n: int, sim_s: float, threads: int) -> float:
     def once() -> float:
         e = make_engine(faults, fc="px4")
         e.threads = threads
+        if estimate != "ideal":
+            e.set_estimate(parse_estimate(estimate), seed=np.arange(n))
         t = time.perf_counter()
         fly(e, reference=line, duration_s=sim_s, setpoint_rate_hz=20.0)
         return time.perf_counter() - t
@@ -87,7 +92,15 @@ def run(quick: bool = False) -> dict[str, float]:
         "server_step_x_realtime": server_step(20.0 * scale),
         "batch_1000_vehicle_s_per_s_1_thread": batch(1000, 10.0 * scale, 1),
         "batch_1000_vehicle_s_per_s_2_threads": batch(1000, 10.0 * scale, 2),
+        "batch_1000_vision_vehicle_s_per_s_1_thread": batch(1000, 10.0 * scale, 1, "vision"),
+        "batch_1000_vision_50ms_vehicle_s_per_s_1_thread": batch(1000, 10.0 * scale, 1,
+                                                                 "vision@50ms"),
     }
+    # issue 12: within 20 % of the truth-only engine, compared within one run (shared machine)
+    out["batch_vision_vs_ideal"] = (out["batch_1000_vision_vehicle_s_per_s_1_thread"]
+                                    / out["batch_1000_vehicle_s_per_s_1_thread"])
+    out["batch_vision_50ms_vs_ideal"] = (out["batch_1000_vision_50ms_vehicle_s_per_s_1_thread"]
+                                         / out["batch_1000_vehicle_s_per_s_1_thread"])
     out["batch_thread_scaling"] = (out["batch_1000_vehicle_s_per_s_2_threads"]
                                    / out["batch_1000_vehicle_s_per_s_1_thread"])
     print("engine (500 Hz physics, hummingbird, px4 profile, one weak rotor):")
@@ -98,6 +111,12 @@ def run(quick: bool = False) -> dict[str, float]:
         ("batch of 1000, 1 thread", "batch_1000_vehicle_s_per_s_1_thread", "vehicle-s/s"),
         ("batch of 1000, 2 threads", "batch_1000_vehicle_s_per_s_2_threads", "vehicle-s/s"),
         ("thread scaling, 2 vs 1", "batch_thread_scaling", "x"),
+        ("batch of 1000 on vision estimates, 1 thread", "batch_1000_vision_vehicle_s_per_s_1_thread",
+         "vehicle-s/s"),
+        ("  ... with a 50 ms output delay", "batch_1000_vision_50ms_vehicle_s_per_s_1_thread",
+         "vehicle-s/s"),
+        ("vision / ideal throughput", "batch_vision_vs_ideal", "x"),
+        ("vision@50ms / ideal throughput", "batch_vision_50ms_vs_ideal", "x"),
     ]
     for label, key, unit in rows:
         print(f"  {label:46} {out[key]:9.2f} {unit}", flush=True)

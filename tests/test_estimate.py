@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import replace
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -119,7 +120,7 @@ def test_estimate_bias_moves_the_vehicle_not_the_estimate() -> None:
     assert engine.position[0, 0] == pytest.approx(-0.3, abs=0.02)  # really 0.3 m south
 
 
-def test_profiles_ship_with_sources_and_bad_ones_name_the_key(tmp_path) -> None:  # type: ignore[no-untyped-def]
+def test_profiles_ship_with_sources_and_bad_ones_name_the_key(tmp_path: Path) -> None:
     assert shipped_estimates()[0] == "ideal"
     assert {"mocap", "vision", "gnss"} <= set(shipped_estimates())
     assert parse_estimate("vision@50ms").delay_s == pytest.approx(0.05)

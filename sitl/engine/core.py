@@ -334,7 +334,8 @@ class Engine:
         """(N, N_R) the estimate as it leaves the vehicle: valid `delay` physics steps ago."""
         s = self.state
         slots = (s.step - s.est_p[:, L.EP_DELAY].astype(np.intp)) % s.ring.shape[1]
-        return s.ring[np.arange(self.n), slots]
+        out: Array = s.ring[np.arange(self.n), slots]
+        return out
 
     @property
     def estimate_position(self) -> Array:

@@ -17,12 +17,12 @@ from pymavlink.dialects.v20 import common as mav
 from sitl import layout as L
 from sitl.config import load_sim_config
 from sitl.engine import Engine
+from sitl.estimate import IDEAL, EstimateProfile, estimate_label, load_estimate, shipped_estimates
 from sitl.faults import Fault, Wind
 from sitl.fcparams import load_fc
 from sitl.mavlink.commander import Commander
 from sitl.mavlink.handlers import Dispatcher
 from sitl.mavlink.link import Address, Link
-from sitl.estimate import IDEAL, EstimateProfile, estimate_label, load_estimate, shipped_estimates
 from sitl.mavlink.params import load_param_table
 from sitl.mavlink.telemetry import STREAMABLE, StreamSchedule, Telemetry
 from sitl.mavlink.tlog import TlogWriter

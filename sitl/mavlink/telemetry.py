@@ -87,11 +87,11 @@ class Telemetry:
     # vehicle_local_position with the EKF's sample time): older than now by the output delay.
     @property
     def estimate_ms(self) -> int:
-        return int(round(float(self.engine.estimate_time[0]) * 1000.0)) & 0xFFFFFFFF
+        return round(float(self.engine.estimate_time[0]) * 1000.0) & 0xFFFFFFFF
 
     @property
     def estimate_us(self) -> int:
-        return int(round(float(self.engine.estimate_time[0]) * 1e6))
+        return round(float(self.engine.estimate_time[0]) * 1e6)
 
     def _state(self) -> tuple[Array, Array, Array]:
         """The published estimate: position (m, NED), velocity (m/s), attitude quaternion."""
