@@ -101,11 +101,14 @@ def test_one_row_per_run(pool_rows: list[dict[str, Any]]) -> None:
 
 def test_paired_comparison_on_the_same_draws(pool_rows: list[dict[str, Any]]) -> None:
     pairs = {(p.family, p.a, p.b): p for p in paired(pool_rows)}
-    assert set(pairs) == {(f, a, b) for f in ("thrust", "bias") for a, b in
+    assert set(pairs) == {(f, a, b) for f in ("thrust", "bias", "all") for a, b in
                           (("no_predictor", "baseline"), ("paper", "baseline"),
                            ("paper", "no_predictor"))}
+    assert pairs[("all", "paper", "baseline")].draws == (pairs[("thrust", "paper", "baseline")].draws
+                                                          + pairs[("bias", "paper", "baseline")].draws)
     p = pairs[("thrust", "no_predictor", "baseline")]
     assert p.draws == 3
+    assert p.a_worse_avg == 0.0
     assert p.a_better_avg == 1.0
     own = sorted(b["avg_dev_cm"] / a["avg_dev_cm"] for a, b in zip(
         [r for r in pool_rows if r["family"] == "thrust" and r["variant"] == "no_predictor"],

@@ -39,6 +39,7 @@ from companion.evaluation.variants import load_variants
 from companion.mission import Mission, load_mission
 from companion.scenarios import repo_root
 from companion.yamlfile import FileError, locate, read_yaml, validated
+from sitl.estimate import check_delay, parse_estimate
 from sitl.faults import Fault, fault_from_mapping, fault_spec
 from sitl.yamlio import ParamsError
 
@@ -86,6 +87,10 @@ class _Grid(BaseModel):
     batch: Annotated[int, Field(ge=1)] = 8
     hold_s: Annotated[float, Field(ge=0.0)] = 1.0
     diverged_cm: Annotated[float, Field(gt=0.0)] = 50.0  # the corridor about the path
+    # what the autopilot and the Trackers fly on (sitl/estimate.py): every draw is flown under
+    # every profile (an axis, like fc); a drawn delay, if given, replaces each profile's own
+    estimates: list[str] = Field(default_factory=lambda: ["ideal"], min_length=1)
+    estimate_delay_s: Value | None = None
     holdout_tolerance: Annotated[float, Field(ge=0.0)] = SAME_FAULT_TOLERANCE
     families: dict[str, _Family] = Field(min_length=1)
 
@@ -100,6 +105,7 @@ class Case:
     params: tuple[tuple[str, float], ...]  # the drawn parameters, `f<i>.<name>`
     start: Array  # (3,) m, NED
     seed: int
+    estimate_delay_s: float | None = None  # drawn output delay of the estimate, s
 
 
 @dataclass(frozen=True)
@@ -117,6 +123,7 @@ class Chunk:
     cases: tuple[Case, ...]
     hold_s: float
     diverged_cm: float
+    estimate: str = "ideal"  # the estimate profile (sitl.estimate.parse_estimate's form)
 
     @property
     def runs(self) -> int:
@@ -190,6 +197,11 @@ def load_plan(path: str | Path) -> Plan:
     for i, fc in enumerate(g.fc):
         if fc not in ("pd", "px4"):
             raise FileError(f"{locate(p, root, ['fc', i])}: FC profile must be pd or px4, got {fc!r}")
+    for i, est in enumerate(g.estimates):
+        try:
+            parse_estimate(est)
+        except ParamsError as exc:
+            raise FileError(f"{locate(p, root, ['estimates', i])}: {exc}") from None
     chunks: list[Chunk] = []
     columns: list[str] = []
     rejected = 0
@@ -212,17 +224,35 @@ def load_plan(path: str | Path) -> Plan:
                         columns.append(name)
                 seed = g.seed + _stable_key(f"{fam_name}/{m_name}/{draw}") % 1_000_000
                 starts = perturbed_starts(mission.trajectory(), g.starts, g.perturb_m, seed)
-                cases.extend(Case(draw, s, faults, params, starts[s], seed + s)
+                delay = _draw_delay(g, p, root, rng)
+                if delay is not None and "estimate_delay_s" not in columns:
+                    columns.append("estimate_delay_s")
+                cases.extend(Case(draw, s, faults, params, starts[s], seed + s, delay)
                              for s in range(g.starts))
             step = g.batch * g.starts
-            for fc in g.fc:
-                for lo in range(0, len(cases), step):
-                    part = tuple(cases[lo:lo + step])
-                    chunks.append(Chunk(f"{fam_name}.{m_name}.{fc}.{part[0].draw:05d}", fam_name,
-                                        fam.model_family or fam_name, fam.correct_z, m_name,
-                                        mission, fc, tuple(g.variants), part, g.hold_s,
-                                        g.diverged_cm))
+            for est in g.estimates:
+                for fc in g.fc:
+                    for lo in range(0, len(cases), step):
+                        part = tuple(cases[lo:lo + step])
+                        tag = "" if g.estimates == ["ideal"] else f"{est}."
+                        chunks.append(Chunk(f"{fam_name}.{m_name}.{tag}{fc}.{part[0].draw:05d}",
+                                            fam_name, fam.model_family or fam_name, fam.correct_z,
+                                            m_name, mission, fc, tuple(g.variants), part, g.hold_s,
+                                            g.diverged_cm, est))
     return Plan(g.name, p, tuple(chunks), tuple(columns), rejected, _fingerprint(g, chunks))
+
+
+def _draw_delay(g: _Grid, path: Path, root: Any, rng: np.random.Generator) -> float | None:
+    """A draw's estimate delay (s), or None (each profile's own); drawn after the faults, so a
+    grid without one draws the same faults as before the estimate axis existed."""
+    if g.estimate_delay_s is None:
+        return None
+    value, _ = _draw(g.estimate_delay_s, rng)
+    try:
+        check_delay(float(value), locate(path, root, ["estimate_delay_s"]))
+    except (TypeError, ValueError) as exc:
+        raise FileError(str(exc)) from None
+    return float(value)
 
 
 def _draw_faults(fam: _Family, fam_name: str, path: Path, root: Any, rng: np.random.Generator,
@@ -251,5 +281,6 @@ def _fingerprint(g: _Grid, chunks: list[Chunk]) -> str:
     doc = {"grid": g.model_dump(mode="json"),
            "chunks": [[c.id, c.mission.model_dump(mode="json"),
                        [[fault_spec(f) for f in case.faults] + case.start.tolist() + [case.seed]
+                        + ([] if case.estimate_delay_s is None else [case.estimate_delay_s])
                         for case in c.cases]] for c in chunks]}
     return hashlib.sha256(json.dumps(doc, sort_keys=True).encode()).hexdigest()[:16]

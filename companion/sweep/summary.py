@@ -34,6 +34,7 @@ class Stat:
     diverged: float  # fraction of runs that left the diverged_cm corridor or blew up
     worse_than_baseline: float  # fraction of runs with a larger average than uncorrected (NaN: not flown)
     relearns_p50: float
+    estimate: str = "ideal"  # the estimate profile flown (rows of older sweeps: ideal)
 
 
 def _pct(values: list[float], q: float) -> float:
@@ -43,7 +44,11 @@ def _pct(values: list[float], q: float) -> float:
     return float(a[math.ceil(q / 100 * (a.size - 1))]) if a.size else math.nan
 
 
-def _stat(family: str, fc: str, variant: str, rows: list[Row]) -> Stat:
+def _estimate(r: Row) -> str:
+    return str(r.get("estimate", "ideal"))
+
+
+def _stat(family: str, fc: str, variant: str, rows: list[Row], estimate: str = "ideal") -> Stat:
     avg = [r["avg_dev_cm"] for r in rows]
     mx = [r["max_dev_cm"] for r in rows]
     ratios = [r["ratio_to_baseline"] for r in rows if math.isfinite(r["ratio_to_baseline"])]
@@ -51,22 +56,25 @@ def _stat(family: str, fc: str, variant: str, rows: list[Row]) -> Stat:
     return Stat(family, fc, variant, len(rows), _pct(avg, 50), _pct(avg, 90), _pct(avg, 99),
                 _pct(mx, 50), _pct(mx, 90), _pct(mx, 99),
                 float(np.mean([r["diverged"] for r in rows])), worse,
-                float(np.median([r["relearns"] for r in rows])))
+                float(np.median([r["relearns"] for r in rows])), estimate)
 
 
 def summarize(rows: Sequence[Row]) -> list[Stat]:
-    """One Stat per (family, variant) over all profiles, then per (family, profile, variant)."""
+    """Per estimate profile: one Stat per (family, variant) over all FC profiles, then per
+    (family, profile, variant)."""
     families = list(dict.fromkeys(r["family"] for r in rows))
     fcs = list(dict.fromkeys(r["fc"] for r in rows))
     variants = list(dict.fromkeys(r["variant"] for r in rows))
+    estimates = list(dict.fromkeys(_estimate(r) for r in rows))
     out = []
-    for fc in [ALL, *fcs] if len(fcs) > 1 else fcs:
-        for fam in families:
-            for v in variants:
-                mine = [r for r in rows if r["family"] == fam and r["variant"] == v
-                        and (fc == ALL or r["fc"] == fc)]
-                if mine:
-                    out.append(_stat(fam, fc, v, mine))
+    for est in estimates:
+        for fc in [ALL, *fcs] if len(fcs) > 1 else fcs:
+            for fam in families:
+                for v in variants:
+                    mine = [r for r in rows if r["family"] == fam and r["variant"] == v
+                            and _estimate(r) == est and (fc == ALL or r["fc"] == fc)]
+                    if mine:
+                        out.append(_stat(fam, fc, v, mine, est))
     return out
 
 
@@ -81,46 +89,58 @@ class Pair:
     a_better_avg: float  # fraction of draws where a's average deviation is below b's
     a_better_max: float  # the same for the largest deviation
     ratio_p50: float  # median over draws of b's average deviation / a's
+    estimate: str = "ideal"
+    a_worse_avg: float = math.nan  # fraction of draws where a's average deviation is above b's
 
 
 def paired(rows: Sequence[Row]) -> list[Pair]:
-    """Every later variant of the grid against every earlier one, per family."""
+    """Every later variant of the grid against every earlier one, per estimate profile and
+    family, and over all families ("all")."""
     variants = list(dict.fromkeys(r["variant"] for r in rows))
     by: dict[tuple[Any, ...], dict[str, Row]] = {}
     for r in rows:
-        by.setdefault((r["family"], r["mission"], r["fc"], r["draw"], r["start"]), {})[r["variant"]] = r
+        key = (_estimate(r), r["family"], r["mission"], r["fc"], r["draw"], r["start"])
+        by.setdefault(key, {})[r["variant"]] = r
     out = []
-    for fam in dict.fromkeys(r["family"] for r in rows):
-        cases = [c for k, c in by.items() if k[0] == fam]
-        for i, a in enumerate(variants):
-            for b in variants[:i]:
-                both = [(c[a], c[b]) for c in cases if a in c and b in c]
-                if not both:
-                    continue
-                ratio = [y["avg_dev_cm"] / x["avg_dev_cm"] for x, y in both if x["avg_dev_cm"] > 0]
-                out.append(Pair(fam, a, b, len(both),
-                                float(np.mean([x["avg_dev_cm"] < y["avg_dev_cm"] for x, y in both])),
-                                float(np.mean([x["max_dev_cm"] < y["max_dev_cm"] for x, y in both])),
-                                float(np.nanmedian(ratio)) if ratio else math.nan))
+    families = list(dict.fromkeys(r["family"] for r in rows))
+    for est in dict.fromkeys(_estimate(r) for r in rows):
+        for fam in [*families, ALL] if len(families) > 1 else families:
+            cases = [c for k, c in by.items() if k[0] == est and (fam == ALL or k[1] == fam)]
+            for i, a in enumerate(variants):
+                for b in variants[:i]:
+                    both = [(c[a], c[b]) for c in cases if a in c and b in c]
+                    if both:
+                        out.append(_pair(est, fam, a, b, both))
     return out
 
 
+def _pair(est: str, fam: str, a: str, b: str, both: list[tuple[Row, Row]]) -> Pair:
+    ratio = [y["avg_dev_cm"] / x["avg_dev_cm"] for x, y in both if x["avg_dev_cm"] > 0]
+    return Pair(fam, a, b, len(both),
+                float(np.mean([x["avg_dev_cm"] < y["avg_dev_cm"] for x, y in both])),
+                float(np.mean([x["max_dev_cm"] < y["max_dev_cm"] for x, y in both])),
+                float(np.nanmedian(ratio)) if ratio else math.nan, est,
+                float(np.mean([x["avg_dev_cm"] > y["avg_dev_cm"] for x, y in both])))
+
+
 def format_summary(stats: Sequence[Stat], title: str, pairs: Sequence[Pair] = ()) -> str:
-    head = ("| family | fc | variant | runs | avg p50 | avg p90 | avg p99 | max p50 | max p90 | "
-            "max p99 | diverged | worse than baseline | relearns p50 |")
-    lines = [f"# {title}", "", "Path deviation in cm: per run its average (avg) and its largest "
-             "value (max); percentiles over runs.", "", head, "|" + "---|" * 13]
+    head = ("| estimate | family | fc | variant | runs | avg p50 | avg p90 | avg p99 | max p50 | "
+            "max p90 | max p99 | diverged | worse than baseline | relearns p50 |")
+    lines = [f"# {title}", "", "Path deviation in cm, on the true state: per run its average "
+             "(avg) and its largest value (max); percentiles over runs.", "", head,
+             "|" + "---|" * 14]
     for s in stats:
         worse = "" if math.isnan(s.worse_than_baseline) else f"{100 * s.worse_than_baseline:.1f} %"
-        lines.append(f"| {s.family} | {s.fc} | {s.variant} | {s.runs} | {s.avg_p50:.2f} | "
+        lines.append(f"| {s.estimate} | {s.family} | {s.fc} | {s.variant} | {s.runs} | {s.avg_p50:.2f} | "
                      f"{s.avg_p90:.2f} | {s.avg_p99:.2f} | {s.max_p50:.2f} | {s.max_p90:.2f} | "
                      f"{s.max_p99:.2f} | {100 * s.diverged:.1f} % | {worse} | {s.relearns_p50:g} |")
     if pairs:
         lines += ["", "Paired: variant a against variant b on the same draws (faults, start, FC "
                   "profile); ratio = b's average deviation / a's, median over draws.", "",
-                  "| family | a | b | draws | a better (avg) | a better (max) | ratio p50 |",
-                  "|" + "---|" * 7]
-        lines += [f"| {p.family} | {p.a} | {p.b} | {p.draws} | {100 * p.a_better_avg:.1f} % | "
+                  "| estimate | family | a | b | draws | a better (avg) | a worse (avg) | "
+                  "a better (max) | ratio p50 |", "|" + "---|" * 9]
+        lines += [f"| {p.estimate} | {p.family} | {p.a} | {p.b} | {p.draws} | "
+                  f"{100 * p.a_better_avg:.1f} % | {100 * p.a_worse_avg:.1f} % | "
                   f"{100 * p.a_better_max:.1f} % | {p.ratio_p50:.2f} |" for p in pairs]
     return "\n".join(lines) + "\n"
 

@@ -19,6 +19,7 @@ from companion.evaluation.runs import Flight, RowSpec, Run, fly_rows
 from companion.evaluation.variants import Models, Variant, load_variants, variant_method
 from companion.sweep.grid import Case, Chunk
 from companion.trajectory import Trajectory
+from sitl.estimate import parse_estimate
 from sitl.faults import fault_spec
 
 Row = dict[str, Any]
@@ -27,7 +28,8 @@ Row = dict[str, Any]
 # step_ms_p99 and relearn_ms_p99 are measured compute times: they differ between two runs of
 # the same sweep; every other column is a pure function of the grid.
 COLUMNS: dict[str, type] = {
-    "sweep": str, "chunk": str, "family": str, "mission": str, "fc": str, "variant": str,
+    "sweep": str, "chunk": str, "family": str, "mission": str, "fc": str, "estimate": str,
+    "variant": str,
     "draw": int, "start": int, "faults": str,
     "avg_dev_cm": float, "max_dev_cm": float, "final_dev_cm": float, "track_err_cm": float,
     "ratio_to_baseline": float, "diverged": bool, "relearns": int, "fallbacks": int,
@@ -55,12 +57,15 @@ def _run(chunk: Chunk, sweep: str, param_columns: tuple[str, ...]) -> list[Row]:
     traj = chunk.mission.trajectory()
     obstacles = tuple(chunk.mission.obstacles_ned())
     methods = {v: variant_method(variants[v], cfg, chunk.fc, tuned=tuned) for v in chunk.variants}
+    profile = parse_estimate(chunk.estimate)
     specs: list[RowSpec] = []
     for case in chunk.cases:
         flight = Flight(chunk.family, traj, case.faults, chunk.model_family, chunk.correct_z,
                         obstacles)
+        est = profile if case.estimate_delay_s is None else profile.with_delay(case.estimate_delay_s)
+        # the estimate's noise follows the case, so every variant flies the same errors
         specs.extend(RowSpec(flight, variants[v], methods[v], case.start, case.seed,
-                             case.start_index) for v in chunk.variants)
+                             case.start_index, est, case.seed) for v in chunk.variants)
     runs = fly_rows(specs, chunk.fc, cfg=cfg, models=models, hold_s=chunk.hold_s)
     rows: list[Row] = []
     n_var = len(chunk.variants)
@@ -71,7 +76,8 @@ def _run(chunk: Chunk, sweep: str, param_columns: tuple[str, ...]) -> list[Row]:
                          if r.variant == "baseline"), math.nan)
         for run, m in zip(mine, figures, strict=True):
             row: Row = {"sweep": sweep, "chunk": chunk.id, "family": chunk.family,
-                        "mission": chunk.mission_name, "fc": chunk.fc, "variant": run.variant,
+                        "mission": chunk.mission_name, "fc": chunk.fc,
+                        "estimate": chunk.estimate, "variant": run.variant,
                         "draw": case.draw, "start": case.start_index,
                         "faults": ";".join(fault_spec(f) for f in case.faults)}
             row.update(m)
@@ -104,4 +110,6 @@ def _metrics(traj: Trajectory, run: Run) -> dict[str, float]:
 
 def _params(case: Case, columns: tuple[str, ...]) -> Row:
     drawn = dict(case.params)
+    if case.estimate_delay_s is not None:
+        drawn["estimate_delay_s"] = case.estimate_delay_s
     return {c: drawn.get(c, math.nan) for c in columns}
