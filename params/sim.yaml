@@ -23,6 +23,7 @@ streams:
     EXTENDED_SYS_STATE: 5
     GPS_RAW_INT: 5
     SYSTEM_TIME: 1
+    TIMESYNC: 10               # PX4 starts its own TIMESYNC exchanges (tc1 = 0, ts1 = its time)
     BATTERY_STATUS: 0.5
     HOME_POSITION: 0.5
   gcs:

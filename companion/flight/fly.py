@@ -196,7 +196,7 @@ async def _fly(cfg: FlightConfig, tracker: Tracker, method_name: str,
     mission, traj, dt = cfg.mission, tracker.trajectory, tracker.dt
     start = traj.position(0.0)
     path = cfg.log_dir / log_name(cfg.vehicle, mission.name, method_name, cfg.fault)
-    async with FCLink(cfg.url, connect_timeout_s=30.0) as fc:
+    async with FCLink(cfg.url, connect_timeout_s=30.0, clock_scale=cfg.time_scale) as fc:
         stage("connected", f"connected to {cfg.url}; arming and taking off to "
               f"{mission.takeoff_altitude_m} m")
         await fc.arm_and_take_off(mission.takeoff_altitude_m)
@@ -267,8 +267,9 @@ async def _mission(fc: FCLink, tracker: Tracker, flightlog: FlightLog, cfg: Flig
             state["last_tick"] = time.monotonic()
             p, v = fc.cells.position.copy(), fc.cells.velocity.copy()
             sample_at = fc.cells.position_at
+            age_s = fc.sample_age_s()  # the estimate's delay and the link's, autopilot seconds
             begin = time.perf_counter()
-            due = tracker.observe(k * dt, p, v)
+            due = tracker.observe(k * dt, p, v, age_s)
             relearned = False
             if pending is not None and pending.done():
                 tracker.install(pending.result())
@@ -284,7 +285,7 @@ async def _mission(fc: FCLink, tracker: Tracker, flightlog: FlightLog, cfg: Flig
                 periods.append(now - last_send)
             last_send = now
             flightlog.step(cmd, p, v, relearned=relearned, step_ms=step_ms, late_ms=late_ms,
-                           latency_ms=latency_ms)
+                           latency_ms=latency_ms, age_ms=1e3 * age_s)
             if ground is not None:
                 _report(ground, cmd, p, v, k, relearned, telemetry_every)
             k += 1

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import asyncio
 import contextlib
+import json
 import logging
 import math
 import time
@@ -25,11 +26,15 @@ import numpy.typing as npt
 from mavsdk import log_subscribe
 from mavsdk.asyncio import ComponentType, Configuration, Mavsdk
 from mavsdk.asyncio.plugins.action import ActionAsync
+from mavsdk.asyncio.plugins.mavlink_direct import MavlinkDirectAsync
 from mavsdk.asyncio.plugins.offboard import OffboardAsync, PositionNedYaw, VelocityNedYaw
 from mavsdk.asyncio.plugins.telemetry import TelemetryAsync
 
+from companion.flight.clock import AutopilotClock
+
 Array = npt.NDArray[np.float64]
 log = logging.getLogger("companion.link")
+_JSON_MAX = 4096  # bytes: a MAVLink message's fields as JSON are far smaller; more is not one
 
 
 class LinkError(RuntimeError):
@@ -48,6 +53,7 @@ class Cells:
     flight_mode: str = "UNKNOWN"
     healthy: bool = False
     samples: int = 0  # position-velocity samples received
+    position_valid_s: float | None = None  # autopilot time (s) the newest position was valid at
 
 
 def _mavsdk_log(level: Any, message: str, file: str, line: int) -> bool:
@@ -72,13 +78,15 @@ class FCLink:
     """`async with FCLink(url) as fc:` connects (or raises LinkError) and streams telemetry."""
 
     def __init__(self, url: str, *, connect_timeout_s: float = 30.0,
-                 telemetry_rate_hz: float = 100.0) -> None:
+                 telemetry_rate_hz: float = 100.0, clock_scale: float = 1.0) -> None:
         # 100 Hz position telemetry: at 50 Hz the newest sample is up to 20 ms old at a step,
         # 2-3 cm along the path at slalom speeds, and the flights came out 1.6x the batch runs
         self.url = url
         self.connect_timeout_s = connect_timeout_s
         self.telemetry_rate_hz = telemetry_rate_hz
         self.cells = Cells()
+        self.clock = AutopilotClock(clock_scale)  # autopilot s per local s: the SITL's speed
+        self.direct: MavlinkDirectAsync | None = None
         self._tasks: list[asyncio.Task[None]] = []
         self._mavsdk: Mavsdk | None = None
         self.telemetry: TelemetryAsync | None = None
@@ -103,6 +111,7 @@ class FCLink:
                             f"{self.connect_timeout_s:.0f} s")
         self.telemetry, self.action = TelemetryAsync(system), ActionAsync(system)
         self.offboard = OffboardAsync(system)
+        self.direct = MavlinkDirectAsync(system)
         self._start_streams()
         with contextlib.suppress(Exception):  # an autopilot may refuse: its default rate serves
             await self.telemetry.set_rate_position_velocity_ned(self.telemetry_rate_hz)
@@ -138,13 +147,41 @@ class FCLink:
 
         self._tasks = [asyncio.create_task(f(), name=f"telemetry-{f.__name__}")
                        for f in (position, armed, in_air, mode, health)]
+        self._tasks += [asyncio.create_task(self._stamps(name), name=f"stamps-{name}")
+                        for name in ("LOCAL_POSITION_NED", "SYSTEM_TIME", "TIMESYNC")]
+
+    async def _stamps(self, name: str) -> None:
+        """The autopilot's time stamps: when the newest position was valid (LOCAL_POSITION_NED's
+        time_boot_ms), and its clock (SYSTEM_TIME, or a TIMESYNC request it sends: ts1 is its
+        time now) for the sample's age. A malformed message is skipped, never trusted."""
+        assert self.direct is not None
+        async for msg in self.direct.subscribe_message(name):
+            at = time.monotonic()
+            text = msg.fields_json
+            if not isinstance(text, str) or len(text) > _JSON_MAX:
+                continue
+            try:
+                fields = json.loads(text)
+                if name == "LOCAL_POSITION_NED":
+                    self.cells.position_valid_s = float(fields["time_boot_ms"]) / 1e3
+                elif name == "SYSTEM_TIME":
+                    self.clock.stamp(float(fields["time_boot_ms"]) / 1e3, at)
+                elif int(fields["tc1"]) == 0 and int(msg.component_id) == 1:
+                    # the autopilot's own request: ts1 is its time now, ns
+                    self.clock.stamp(float(fields["ts1"]) / 1e9, at)
+            except (ValueError, KeyError, TypeError):
+                continue
+
+    def sample_age_s(self) -> float:
+        """How old (autopilot seconds) the newest position sample is now; 0 where unknown."""
+        return self.clock.age(self.cells.position_valid_s, time.monotonic())
 
     async def __aexit__(self, exc_type: type[BaseException] | None, exc: BaseException | None,
                         tb: TracebackType | None) -> None:
         for t in self._tasks:
             t.cancel()
         await asyncio.gather(*self._tasks, return_exceptions=True)
-        for plugin in (self.offboard, self.action, self.telemetry):  # offboard first
+        for plugin in (self.offboard, self.action, self.telemetry, self.direct):  # offboard first
             if plugin is not None:
                 with contextlib.suppress(Exception):
                     plugin.destroy()

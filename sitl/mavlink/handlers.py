@@ -247,8 +247,8 @@ class Dispatcher:
 
     def timesync(self, link: Link, msg: Any) -> None:
         if msg.tc1 == 0:
-            link.send(mav.MAVLink_timesync_message(int(self.server.engine.t * 1e9), msg.ts1,
-                                                   msg.get_srcSystem(), msg.get_srcComponent()))
+            # pymavlink's TIMESYNC has no target fields here: (tc1, ts1) only
+            link.send(mav.MAVLink_timesync_message(int(self.server.engine.t * 1e9), msg.ts1))
 
     def mission_request_list(self, link: Link, msg: Any) -> None:
         if self.for_us(msg):  # no missions in this emulator: an empty list, so GCSs move on

@@ -47,6 +47,7 @@ STREAMABLE = frozenset({
     "HEARTBEAT", "SYS_STATUS", "EXTENDED_SYS_STATE", "LOCAL_POSITION_NED", "GLOBAL_POSITION_INT",
     "ATTITUDE", "ATTITUDE_QUATERNION", "ODOMETRY", "POSITION_TARGET_LOCAL_NED", "ATTITUDE_TARGET",
     "VFR_HUD", "GPS_RAW_INT", "SYSTEM_TIME", "BATTERY_STATUS", "HOME_POSITION", "AUTOPILOT_VERSION",
+    "TIMESYNC",
 })
 
 
@@ -71,7 +72,7 @@ class Telemetry:
             "POSITION_TARGET_LOCAL_NED": self.position_target, "ATTITUDE_TARGET": self.attitude_target,
             "VFR_HUD": self.vfr_hud, "GPS_RAW_INT": self.gps_raw_int, "SYSTEM_TIME": self.system_time,
             "BATTERY_STATUS": self.battery_status, "HOME_POSITION": self.home_position,
-            "AUTOPILOT_VERSION": self.autopilot_version,
+            "AUTOPILOT_VERSION": self.autopilot_version, "TIMESYNC": self.timesync_request,
         }
 
     # ------------------------------------------------------------------ helpers
@@ -200,6 +201,11 @@ class Telemetry:
         return mav.MAVLink_gps_raw_int_message(
             self.time_usec, mav.GPS_FIX_TYPE_3D_FIX, round(lat * 1e7), round(lon * 1e7),
             int(alt * 1000), 80, 120, round(float(np.hypot(v[0], v[1])) * 100), cog, 12)
+
+    def timesync_request(self) -> Any:
+        """PX4 starts TIMESYNC itself (about 10 Hz on its onboard link): tc1 = 0, ts1 = its time
+        now (ns), which a companion can read as a clock stamp or answer."""
+        return mav.MAVLink_timesync_message(0, int(self.engine.t * 1e9))
 
     def system_time(self) -> Any:
         return mav.MAVLink_system_time_message(int(time.time() * 1e6), self.time_boot_ms)
