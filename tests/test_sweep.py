@@ -7,6 +7,7 @@ import signal
 import socket
 import subprocess
 import sys
+import tempfile
 import time
 from pathlib import Path
 from typing import Any
@@ -173,6 +174,10 @@ def test_another_grid_in_the_same_directory_is_refused(tmp_path: Path) -> None:
      r"families.bias.missions.0: no mission file 'missions/nowhere.yaml'"),
     (("{kind: attitude_bias,", "{kind: attitude_bais,"), r"unknown fault kind 'attitude_bais'"),
     (("draws: 3", "draws: 0"), r"draws"),
+    (("fc: [pd]", "fc: [pd]\nestimates: [vision, nonesuch]"),
+     r"grid.yaml:\d+: estimates.1: no estimate named 'nonesuch'"),
+    (("fc: [pd]", "fc: [pd]\nestimates: [vision]\nestimate_delay_s: {uniform: [0.1, 0.9]}"),
+     r"estimate_delay_s: delay must lie in \[0, 0.5\] s"),
 ])
 def test_grid_errors_name_the_place(tmp_path: Path, edit: tuple[str, str], message: str) -> None:
     assert edit[0] in GRID
@@ -231,3 +236,24 @@ def test_an_unreachable_ray_cluster_is_a_clear_error(tmp_path: Path) -> None:
                   "--ray", f"127.0.0.1:{port}", "--no-plots")
     assert res.returncode == 2
     assert f"cannot reach the Ray cluster at 127.0.0.1:{port}" in res.stderr
+
+
+def test_estimate_axis_pairs_variants_on_the_same_errors() -> None:
+    """Every draw flown under every profile, with a drawn delay; variants of a draw share its
+    start and its estimate errors, so their rows pair (and the no-delay profile differs)."""
+    from companion.sweep.work import run_chunk  # noqa: PLC0415 - the worker's entry point
+
+    text = GRID.replace("fc: [pd]", "fc: [pd]\nestimates: [ideal, vision]\n"
+                        "estimate_delay_s: {choice: [0.05]}").replace("draws: 3", "draws: 1")
+    tmp = Path(tempfile.mkdtemp())
+    plan = load_plan(grid_file(tmp, text))
+    assert sorted(c.estimate for c in plan.chunks) == ["ideal", "ideal", "vision", "vision"]
+    assert "estimate_delay_s" in plan.param_columns
+    rows = [r for c in plan.chunks if c.family == "thrust"
+            for r in run_chunk(c, plan.name, plan.param_columns)]
+    assert {(r["estimate"], r["estimate_delay_s"]) for r in rows} == {("ideal", 0.05),
+                                                                       ("vision", 0.05)}
+    by = {(r["estimate"], r["variant"]): r for r in rows}
+    assert by[("vision", "baseline")]["avg_dev_cm"] != by[("ideal", "baseline")]["avg_dev_cm"]
+    pairs = {(p.estimate, p.a, p.b) for p in paired(rows)}
+    assert ("vision", "no_predictor", "baseline") in pairs
