@@ -35,6 +35,15 @@ class Limits(_Strict):
 class Monitor(_Strict):
     delta_m: PositiveFloat  # the paper's delta: a prediction further off invalidates the model
     relearn: bool = True
+    # fixed: one miss beyond delta invalidates (the paper). measured: against the error level
+    # measured in flight, max(delta, sigmas x the running RMS miss, at most delta_max_m), and
+    # only `consecutive` misses in a row: noisy estimates make isolated large misses, a stale
+    # model persistent ones
+    level: Literal["fixed", "measured"] = "fixed"
+    sigmas: float = Field(default=3.0, gt=0.0, le=10.0)
+    consecutive: int = Field(default=3, ge=1, le=50)
+    delta_max_m: PositiveFloat = 0.1
+    window_steps: int = Field(default=200, ge=2, le=10_000)  # the running RMS's time constant
 
 
 class Lookahead(_Strict):

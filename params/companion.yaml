@@ -30,7 +30,8 @@ methods:
     law: lookahead             # horizon, with the correction held; before K samples exist the
     gains: {kp: 1.0, ki: 0.1, kd: 0.5}   # non-learned rule flies (kp, kd used only then; ki always)
     velocity: feedforward      # r_v(k+1) = v_d(k+1) + (c(k+1) - c(k)) / dt
-    monitor: {delta_m: 0.02, relearn: true}
+    monitor: {delta_m: 0.02, relearn: true, level: measured, sigmas: 3.0, consecutive: 3,
+              delta_max_m: 0.1, window_steps: 200}   # judged against this flight's miss level
     latency: compensate        # forecasts start when the state was valid (its telemetry time)
     axes: xyz                  # z corrected on every scenario (the paper's roll-bias runs: x-y)
     lookahead:

@@ -50,6 +50,11 @@ class History:
     motor_commands: Array  # (K+1, N, 4) fraction of maximum thrust
     setpoint_position: Array  # (K, N, 3) the setpoint held over [t[k], t[k+1])
     setpoint_velocity: Array  # (K, N, 3)
+    # the estimate of the state at t[k] (what the vehicle's estimator said about that time, its
+    # output delay aside): the truth under the ideal profile
+    estimate_position: Array | None = None  # (K+1, N, 3) m
+    estimate_velocity: Array | None = None  # (K+1, N, 3) m/s
+    estimate_quaternion: Array | None = None  # (K+1, N, 4)
 
     @property
     def dt(self) -> float:
@@ -87,12 +92,15 @@ def fly(engine: Engine, steer: Steer | None = None, *, reference: Reference | No
     pos, vel, acc = np.empty((*shape, 3)), np.empty((*shape, 3)), np.empty((*shape, 3))
     quat, rates, motors = np.empty((*shape, 4)), np.empty((*shape, 3)), np.empty((*shape, 4))
     sp_pos, sp_vel = np.empty((k_steps, n, 3)), np.empty((k_steps, n, 3))
+    e_pos, e_vel, e_quat = np.empty((*shape, 3)), np.empty((*shape, 3)), np.empty((*shape, 4))
     t0 = engine.t
 
     def record(k: int) -> None:
         t[k] = engine.t
         pos[k], vel[k], acc[k] = engine.position, engine.velocity, engine.acceleration
         quat[k], rates[k], motors[k] = engine.quaternion, engine.body_rates, engine.motor_commands
+        e_pos[k], e_vel[k], e_quat[k] = (engine.sensed_position, engine.sensed_velocity,
+                                         engine.sensed_quaternion)
 
     record(0)
     for k in range(k_steps):
@@ -106,7 +114,7 @@ def fly(engine: Engine, steer: Steer | None = None, *, reference: Reference | No
         sp_vel[k] = engine.state.sp[:, L.VEL_SP:L.VEL_SP + 3]
         engine.advance(n_sub)
         record(k + 1)
-    return History(t, pos, vel, acc, quat, rates, motors, sp_pos, sp_vel)
+    return History(t, pos, vel, acc, quat, rates, motors, sp_pos, sp_vel, e_pos, e_vel, e_quat)
 
 
 def make_engine(faults: Sequence[Sequence[Fault]], *, vehicle: Vehicle | str = "hummingbird",

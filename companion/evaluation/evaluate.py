@@ -17,7 +17,7 @@ import numpy as np
 import numpy.typing as npt
 
 from companion.config import load_tracker_config, load_tuned_gains
-from companion.evaluation.metrics import path_deviation, tracking_error
+from companion.evaluation.metrics import estimate_floor, path_deviation, tracking_error
 from companion.evaluation.runs import Run, fly_variants, scenario_flight
 from companion.evaluation.variants import Models, load_variants, variant_method
 from companion.scenarios import load_scenarios
@@ -25,7 +25,7 @@ from sitl.estimate import estimate_label, parse_estimate
 
 Array = npt.NDArray[np.float64]
 JSON_KEYS = ("scenario", "fc", "estimate", "variant", "avg_dev_cm", "worst_avg_dev_cm", "max_dev_cm",
-             "track_err_cm", "relearns", "step_ms_p99")
+             "track_err_cm", "relearns", "step_ms_p99", "estimate_floor_cm")
 
 
 @dataclass(frozen=True)
@@ -41,6 +41,9 @@ class Row:
     step_ms_p99: float  # Tracker compute per step, all runs, relearning excluded
     relearn_ms_p99: float  # per relearn (NaN: none)
     estimate: str = "ideal"  # the estimate profile flown (estimate_label: vision, mocap@50ms)
+    # median over runs of the deviation a perfect tracker of the estimate would fly: the part of
+    # the estimate's error across the path (0 on the truth); no variant can go below it
+    estimate_floor_cm: float = 0.0
 
     def json(self) -> dict[str, object]:
         d = asdict(self)
@@ -75,7 +78,7 @@ class Job:
 
 
 def _row(scenario: str, fc: str, variant: str, runs: list[Run], dev: list[Array],
-         track: list[Array], estimate: str) -> Row:
+         track: list[Array], estimate: str, floor: list[Array]) -> Row:
     avg = [100 * float(d.mean()) for d in dev]
     steps = np.concatenate([r.step_s for r in runs])
     relearn = [s for r in runs for s in r.relearn_s]
@@ -84,7 +87,8 @@ def _row(scenario: str, fc: str, variant: str, runs: list[Run], dev: list[Array]
                float(np.median([100 * e.mean() for e in track])),
                int(np.median([len(r.relearn_at) for r in runs])),
                1e3 * float(np.percentile(steps, 99)),
-               1e3 * float(np.percentile(relearn, 99)) if relearn else float("nan"), estimate)
+               1e3 * float(np.percentile(relearn, 99)) if relearn else float("nan"), estimate,
+               float(np.median([100 * f.mean() for f in floor])))
 
 
 def run_job(job: Job) -> tuple[list[Row], list[Trace]]:
@@ -104,7 +108,9 @@ def run_job(job: Job) -> tuple[list[Row], list[Trace]]:
         mine = [r for r in runs if r.variant == v]
         dev = [path_deviation(traj, r.p) for r in mine]
         track = [tracking_error(traj, r.t, r.p) for r in mine]
-        rows.append(_row(job.scenario, job.fc, v, mine, dev, track, job.estimate))
+        floor = [estimate_floor(traj, r.p, r.est_err) if r.est_err is not None
+                 else np.zeros(1) for r in mine]
+        rows.append(_row(job.scenario, job.fc, v, mine, dev, track, job.estimate, floor))
         first = mine[0]
         traces.append(Trace(job.scenario, job.fc, v, first.t, first.p, first.r, dev[0],
                             first.training_p, desired, flight.obstacles))
@@ -151,12 +157,14 @@ def _progress(on: bool, done: int, total: int, job: Job) -> None:
 
 def format_table(rows: Sequence[Row]) -> str:
     head = (f"{'scenario':<12} {'fc':<4} {'estimate':<12} {'variant':<13} {'avg cm':>7} {'worst':>7} "
-            f"{'max cm':>7} {'track cm':>8} {'relearns':>8} {'step p99 ms':>11} {'relearn p99 ms':>14}")
+            f"{'max cm':>7} {'track cm':>8} {'relearns':>8} {'step p99 ms':>11} {'relearn p99 ms':>14}"
+            f" {'floor cm':>8}")
     lines = [head, "-" * len(head)]
     for r in rows:
         lines.append(f"{r.scenario:<12} {r.fc:<4} {r.estimate:<12} {r.variant:<13} {r.avg_dev_cm:7.2f} "
                      f"{r.worst_avg_dev_cm:7.2f} {r.max_dev_cm:7.2f} {r.track_err_cm:8.2f} "
-                     f"{r.relearns:8d} {r.step_ms_p99:11.3f} {r.relearn_ms_p99:14.2f}")
+                     f"{r.relearns:8d} {r.step_ms_p99:11.3f} {r.relearn_ms_p99:14.2f}"
+                     f" {r.estimate_floor_cm:8.2f}")
     return "\n".join(lines)
 
 

@@ -20,3 +20,11 @@ def path_deviation(traj: Trajectory, p: Array) -> Array:
 def tracking_error(traj: Trajectory, t: Array, p: Array) -> Array:
     """|p(t) - p_d(t)| (m): sees lag along the path, which the path deviation does not."""
     return np.asarray(np.linalg.norm(p - traj.position(t), axis=-1))
+
+
+def estimate_floor(traj: Trajectory, p: Array, err: Array) -> Array:
+    """The deviation (m) a perfect tracker of the estimate would fly: the autopilot flies its
+    estimate onto the path, so the truth sits the estimate's error (err = estimate - truth,
+    (N, 3)) off it; the part of err across the path is a floor no companion can see below."""
+    _, nearest = traj.closest(p)
+    return path_deviation(traj, nearest - err)

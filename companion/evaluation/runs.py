@@ -62,6 +62,7 @@ class Run:
     fallbacks: int = 0
     training_p: Array | None = None  # positions of the samples of the last (re)adaptation
     p_est: Array | None = None  # (K, 3) the estimate the Tracker was given at each step
+    est_err: Array | None = None  # (K+1, 3) estimate minus truth at t[k] (local frame), m
 
 
 @dataclass
@@ -153,16 +154,21 @@ def fly_rows(specs: list[RowSpec], fc: str, *, cfg: TrackerConfig, models: Model
 
     duration = max(s.flight.trajectory.duration for s in specs) + hold_s
     h = fly(engine, steer, duration_s=duration, setpoint_rate_hz=cfg.rate_hz)
+    # scored on the truth, in the vehicle's local frame: the mission is flown about the local
+    # origin, which lies where the estimate had its first fix (zero but under gnss-like profiles)
+    true_p = h.position + engine.origin[None]
+    assert h.estimate_position is not None
+    est_err = h.estimate_position - true_p
     out = []
     for row, drv in enumerate(drivers):
         cmds = drv.commands
         tr = drv.tracker
-        x_train = h.position[tr.training_steps, row] if len(tr.training_steps) else None
-        out.append(Run(drv.variant.name, specs[row].index, h.t, h.position[:, row], h.velocity[:, row],
+        x_train = true_p[tr.training_steps, row] if len(tr.training_steps) else None
+        out.append(Run(drv.variant.name, specs[row].index, h.t, true_p[:, row], h.velocity[:, row],
                        np.array([c.r for c in cmds]), np.array([c.r_v for c in cmds]),
                        np.array([c.c for c in cmds]),
                        np.array([c.prediction for c in cmds]),
                        np.array([c.validation for c in cmds]), drv.relearn_at,
                        np.array(drv.step_s), list(tr.relearn_seconds), tr.fallbacks, x_train,
-                       np.array(p_est)[:, row]))
+                       np.array(p_est)[:, row], est_err[:, row]))
     return out

@@ -44,6 +44,12 @@ def checks(rows: Sequence[Row]) -> list[Check]:
             ratio = nopred.avg_dev_cm / best.avg_dev_cm
             out.append(Check(f"{where}: no_predictor / best (avg dev)", ratio, ">= 1.5",
                              ratio >= 1.5))
+            floor = best.estimate_floor_cm
+            if est != "ideal" and floor > 0 and best.avg_dev_cm > floor:
+                # what each flies above the floor the estimate's own error sets (docs/tracker.md)
+                excess = (nopred.avg_dev_cm - floor) / (best.avg_dev_cm - floor)
+                out.append(Check(f"{where}: no_predictor / best above the estimate floor "
+                                 f"({floor:.2f} cm)", excess, ">= 1.5", excess >= 1.5))
             if fc == "pd" and est == "ideal":
                 tr = nopred.track_err_cm / best.track_err_cm
                 out.append(Check(f"{where}: no_predictor / best (tracking error)", tr, ">= 5",

@@ -27,6 +27,7 @@ from companion.learning.tasks import Task, listed_tasks, random_tasks
 from companion.learning.training_sets import FlightPlan, TrajectorySet
 from sitl.batch import Setpoints, fly, make_engine
 from sitl.engine import Engine
+from sitl.estimate import parse_estimate
 from sitl.yamlio import ParamsError, load_located
 
 Array = npt.NDArray[np.float64]
@@ -51,6 +52,9 @@ class DatasetSpec:
     trajectories: TrajectorySet
     tasks: list[Task]
     source: Path
+    # estimate profiles the flights are recorded through (each flight draws one): the samples
+    # are then the estimate as a vehicle records it, not the truth
+    estimates: tuple[str, ...] = ("ideal",)
 
 
 def load_spec(path: str | Path, root: Path | None = None) -> DatasetSpec:
@@ -62,9 +66,18 @@ def load_spec(path: str | Path, root: Path | None = None) -> DatasetSpec:
     traj_path = Path(d["trajectories"])
     traj = TrajectorySet(traj_path if traj_path.is_absolute() else base / traj_path)
     tasks = listed_tasks(doc) if "tasks" in d else random_tasks(doc)
+    estimates = d.get("estimates", ["ideal"])
+    if not isinstance(estimates, list) or not estimates:
+        raise ParamsError(f"{doc.where('estimates')}: expected a list of estimate profiles "
+                          "(ideal, mocap, vision, gnss or files)")
+    for i, name in enumerate(estimates):
+        try:
+            parse_estimate(str(name))
+        except ParamsError as exc:
+            raise ParamsError(f"{doc.where('estimates', i)}: {exc}") from None
     return DatasetSpec(str(d["name"]), str(d["vehicle"]), str(d["fc"]),
                        float(d["setpoint_rate_hz"]), int(d.get("seed", 0)), traj, tasks,
-                       Path(path))
+                       Path(path), tuple(str(e) for e in estimates))
 
 
 def code_revision() -> str:
@@ -176,6 +189,20 @@ def _setpoints(plans: list[FlightPlan], period: float, n_steps: int) -> dict[str
     return out
 
 
+def _draw_estimates(spec: DatasetSpec, engine: Engine, seed: int) -> Array | None:
+    """Each flight's estimate profile (index into spec.estimates), drawn from the seed; None
+    when every flight records the truth."""
+    profiles = [parse_estimate(e) for e in spec.estimates]
+    if all(p.ideal for p in profiles):
+        return None
+    rng = np.random.default_rng([seed, 0xE57])
+    drawn = rng.integers(0, len(profiles), engine.n)
+    for f, j in enumerate(drawn):
+        if not profiles[j].ideal:
+            engine.set_estimate(profiles[j], rows=[f], seed=int(rng.integers(0, 2**40)))
+    return drawn.astype(np.int64)
+
+
 def generate(spec: DatasetSpec, *, fc: str | None = None, vehicle: str | None = None,
              seed: int | None = None) -> Dataset:
     """Fly every task's flights in one batch; return the dataset (not yet saved)."""
@@ -194,6 +221,7 @@ def generate(spec: DatasetSpec, *, fc: str | None = None, vehicle: str | None = 
     engine = make_engine([spec.tasks[i].faults for i in owner], vehicle=vehicle or spec.vehicle,
                          fc=fc or spec.fc, start=starts)
     engine.velocity[:] = np.array([p.start_velocity for p in plans])
+    drawn = _draw_estimates(spec, engine, seed)
     sp = _setpoints(plans, period, n_steps)
 
     def steer(k: int, _engine: Engine) -> Setpoints:
@@ -202,11 +230,17 @@ def generate(spec: DatasetSpec, *, fc: str | None = None, vehicle: str | None = 
     h = fly(engine, steer, duration_s=n_steps * period, setpoint_rate_hz=spec.setpoint_rate_hz)
     chunks: dict[str, list[Array]] = {k: [] for k in PER_SAMPLE}
     nan3 = np.full((1, 3), np.nan)
+    p_rec, v_rec, q_rec = h.position, h.velocity, h.quaternion
+    if drawn is not None:  # as the vehicle records it: its estimator's output
+        assert h.estimate_position is not None
+        assert h.estimate_velocity is not None
+        assert h.estimate_quaternion is not None
+        p_rec, v_rec, q_rec = h.estimate_position, h.estimate_velocity, h.estimate_quaternion
     for f, n in enumerate(lengths):
         chunks["t"].append(h.t[:n])
-        chunks["p"].append(h.position[:n, f])
-        chunks["v"].append(h.velocity[:n, f])
-        chunks["q"].append(h.quaternion[:n, f])
+        chunks["p"].append(p_rec[:n, f])
+        chunks["v"].append(v_rec[:n, f])
+        chunks["q"].append(q_rec[:n, f])
         chunks["w"].append(h.body_rates[:n, f])
         for key in ("sp", "sp_v", "ref_p", "ref_v", "ref_a"):
             chunks[key].append(np.vstack([sp[key][: n - 1, f], nan3]))
@@ -222,5 +256,8 @@ def generate(spec: DatasetSpec, *, fc: str | None = None, vehicle: str | None = 
         "physics_rate_hz": engine.physics_rate_hz, "flights": len(plans),
         "simulated_s": float(sum(p.duration for p in plans)),
         "tasks": [{"name": t.name, "faults": t.describe()} for t in spec.tasks],
+        "estimates": list(spec.estimates),
     }
+    if drawn is not None:
+        arrays["flight_estimate"] = drawn
     return Dataset(arrays, meta)

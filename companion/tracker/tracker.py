@@ -22,7 +22,7 @@ from dataclasses import dataclass
 import numpy as np
 import numpy.typing as npt
 
-from companion.config import Method, TrackerConfig
+from companion.config import Method, Monitor, TrackerConfig
 from companion.learning.features import StepInputs
 from companion.learning.model import Model
 from companion.tracker.history import History
@@ -120,6 +120,8 @@ class Tracker:
         self._log: deque[tuple[int, Array, Array, Array]] = deque(maxlen=MAX_LAG_STEPS + 2)
         self._validations: deque[tuple[int, Array]] = deque(maxlen=MAX_LAG_STEPS + 2)
         self._last_r: Array | None = None
+        self._miss_ms = 0.0  # running mean square of the validation misses, m^2 (measured monitor)
+        self._misses = 0  # validation misses beyond the threshold in a row
         self._model_broke = False  # the last command's model gave a NaN or absurd prediction
         self._valid: bool | None = None
         self._due = False
@@ -162,8 +164,7 @@ class Tracker:
                 self._valid = False  # a NaN or absurd prediction is a wrong one: relearn
             elif monitor is not None and not np.isnan(validation := self._validation_of(p)).any():
                 miss = np.abs(validation - p)  # max first: a wild model's square overflows
-                self._valid = bool(miss.max() <= monitor.delta_m
-                                   and miss @ miss <= monitor.delta_m ** 2)
+                self._valid = self._judge(miss, monitor)
         self._p, self._v, self._a, self._v_prev = p, v, a, v
         # searched around the progress along the path, not the clock: a lagging vehicle stays
         # matched to its own pass on a path that loops back
@@ -184,6 +185,21 @@ class Tracker:
               and self.method.monitor.relearn and self.meta_model is not None):
             self._due = True
         return self._due
+
+    def _judge(self, miss: Array, monitor: Monitor) -> bool:
+        """s(k): is the last validation prediction's miss (per axis, m) within the monitor's
+        threshold? `measured`: the threshold follows the miss level of this flight."""
+        if monitor.level == "fixed":
+            return bool(miss.max() <= monitor.delta_m and miss @ miss <= monitor.delta_m ** 2)
+        if miss.max() > 10 * monitor.delta_max_m:
+            self._misses = monitor.consecutive  # absurd: no need to wait
+            return False
+        m2 = float(miss @ miss)
+        limit = min(monitor.delta_max_m,
+                    max(monitor.delta_m, monitor.sigmas * math.sqrt(self._miss_ms)))
+        self._miss_ms += (m2 - self._miss_ms) / monitor.window_steps  # after the test: no self-vote
+        self._misses = self._misses + 1 if m2 > limit * limit else 0
+        return self._misses < monitor.consecutive
 
     def _validation_of(self, p: Array) -> Array:
         """The validation prediction made for the state just observed (made _lag + 1 steps ago)."""
@@ -240,6 +256,7 @@ class Tracker:
 
     def install(self, result: Relearned) -> None:
         """Swap in a relearned model (atomic: the next command uses it)."""
+        self._misses = 0
         self.predictor = ModelPredictor(result.model)
         self.training_steps = result.steps
         self.relearns += 1

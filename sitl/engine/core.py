@@ -318,6 +318,12 @@ class Engine:
         return self.state.mem[:, L.CONTACT_T]
 
     @property
+    def origin(self) -> Array:
+        """(N, 3) m, NED: where each vehicle's local origin lies from the true one (its
+        estimate's first fix); the truth in the local frame is position + origin."""
+        return self.state.est_p[:, L.EP_ORIGIN:L.EP_ORIGIN + 3]
+
+    @property
     def sensed_position(self) -> Array:
         """(N, 3) m, NED: the estimate the controller flies on now (no output delay)."""
         return self.state.xe[:, L.PX:L.PZ + 1]
