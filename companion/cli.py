@@ -69,6 +69,9 @@ def build_parser() -> argparse.ArgumentParser:
     u.add_argument("--variants", help="comma-separated variants (default: all that have gains)")
     u.add_argument("--tuning", help="another tuning set file")
     u.add_argument("--workers", type=int, default=2)
+    u.add_argument("--estimate", default="ideal", help="comma-separated estimate profiles to "
+                   "tune under (ideal, mocap, vision, ...); gains tuned on a profile are kept as "
+                   "VARIANT@PROFILE and used by eval and sweeps flown on it (default ideal)")
     u.add_argument("--out", type=Path, help="default params/tuned-gains.yaml")
 
     sw = sub.add_parser("sweep", help="Monte-Carlo closed-loop runs over a grid of drawn faults, "
@@ -282,7 +285,8 @@ def _tune(args: argparse.Namespace) -> int:
     names = args.variants.split(",") if args.variants else [
         n for n, v in known.items() if v.method != "none"]
     ts = load_tuning_set(args.tuning)
-    results = tune(args.fc.split(","), names, tuning_path=args.tuning, workers=args.workers)
+    results = tune(args.fc.split(","), names, tuning_path=args.tuning, workers=args.workers,
+                   estimates=tuple(args.estimate.split(",")))
     out = args.out or tuned_gains_path()
     write_tuned(results, out, args.tuning or "params/eval/tuning.yaml", len(ts.flights),
                 len(ts.grid))

@@ -97,8 +97,8 @@ def run_job(job: Job) -> tuple[list[Row], list[Trace]]:
     tuned = load_tuned_gains()
     scenario = load_scenarios(job.scenarios_path, names=[job.scenario])[0]
     flight = scenario_flight(scenario)
-    chosen = [(variants[v], variant_method(variants[v], cfg, job.fc, tuned=tuned))
-              for v in job.variants]
+    chosen = [(variants[v], variant_method(variants[v], cfg, job.fc, tuned=tuned,
+                                           estimate=job.estimate)) for v in job.variants]
     runs = fly_variants(flight, job.fc, chosen, cfg=cfg, models=Models(), runs=job.runs,
                         seed=job.seed, estimate=parse_estimate(job.estimate))
     traj = flight.trajectory

@@ -23,9 +23,13 @@ from companion.evaluation.variants import Models, Variant, load_variants, varian
 from companion.learning.training_sets import TrajectorySet
 from companion.scenarios import repo_root
 from companion.yamlfile import locate, read_yaml, validated
+from sitl.estimate import parse_estimate
 from sitl.faults import fault_from_mapping
 
 DIVERGED_M = 1.0  # a tuning run's average deviation is capped here, so one blow-up cannot swamp
+# starts and estimate noise of tuning runs on estimates: the evaluator's seeds are small, so the
+# two never share an estimate's noise stream (on the truth, the first version's seed 0 stays)
+TUNING_SEED = 1_000_003
 
 
 class _Fault(BaseModel):
@@ -79,12 +83,16 @@ def load_tuning_set(path: str | Path | None = None) -> TuningSet:
 
 
 def tune_variant(v: Variant, fc: str, ts: TuningSet, cfg: TrackerConfig,
-                 models: Models) -> tuple[Gains, float, list[tuple[Gains, float]]]:
-    """The grid point with the lowest mean average deviation (m) over the tuning flights."""
+                 models: Models, estimate: str = "ideal",
+                 ) -> tuple[Gains, float, list[tuple[Gains, float]]]:
+    """The grid point with the lowest mean average deviation (m) over the tuning flights,
+    flown on estimates of `estimate` (the tuning set's own seeds: never the test's)."""
     scores = {i: [] for i in range(len(ts.grid))}  # type: dict[int, list[float]]
+    profile = parse_estimate(estimate)
     for flight in ts.flights:
         chosen = [(v, variant_method(v, cfg, fc, gains=g)) for g in ts.grid]
-        runs = fly_variants(flight, fc, chosen, cfg=cfg, models=models, runs=ts.runs)
+        runs = fly_variants(flight, fc, chosen, cfg=cfg, models=models, runs=ts.runs,
+                            seed=0 if profile.ideal else TUNING_SEED, estimate=profile)
         for j, run in enumerate(runs):
             dev = path_deviation(flight.trajectory, run.p)
             avg = float(np.mean(dev)) if np.isfinite(dev).all() else DIVERGED_M
@@ -99,6 +107,7 @@ class TuneJob:
     fc: str
     variant: str
     tuning_path: str | None
+    estimate: str = "ideal"
 
 
 @dataclass(frozen=True)
@@ -117,15 +126,18 @@ def run_tune_job(job: TuneJob) -> TuneResult:
     default = cfg.method(v.method).gains
     if default not in ts.grid:
         ts = TuningSet(ts.flights, [*ts.grid, default], ts.runs)
-    gains, score, table = tune_variant(v, job.fc, ts, cfg, Models())
+    gains, score, table = tune_variant(v, job.fc, ts, cfg, Models(), job.estimate)
     default_score = next(s for g, s in table if g == default)
-    return TuneResult(job.fc, job.variant, gains, 100 * score, 100 * default_score)
+    key = job.variant if job.estimate == "ideal" else f"{job.variant}@{job.estimate}"
+    return TuneResult(job.fc, key, gains, 100 * score, 100 * default_score)
 
 
 def tune(fcs: list[str], variants: list[str], *, tuning_path: str | None = None,
-         workers: int = 2, progress: bool = True) -> list[TuneResult]:
-    """Tune every (FC profile, variant) with gains; one process per job."""
-    jobs = [TuneJob(fc, v, tuning_path) for fc in fcs for v in variants]
+         workers: int = 2, progress: bool = True,
+         estimates: tuple[str, ...] = ("ideal",)) -> list[TuneResult]:
+    """Tune every (FC profile, variant, estimate profile) with gains; one process per job.
+    Gains tuned on estimates are kept as `variant@profile`, beside the truth's."""
+    jobs = [TuneJob(fc, v, tuning_path, e) for e in estimates for fc in fcs for v in variants]
     results: list[TuneResult] = []
     with ProcessPoolExecutor(max_workers=workers) as pool:
         futures = {pool.submit(run_tune_job, j): j for j in jobs}
@@ -136,7 +148,8 @@ def tune(fcs: list[str], variants: list[str], *, tuning_path: str | None = None,
                 print(f"  [{len(results)}/{len(jobs)}] {r.fc} {r.variant}: kp {r.gains.kp} "
                       f"ki {r.gains.ki} kd {r.gains.kd} -> {r.score_cm:.2f} cm "
                       f"(defaults {r.default_cm:.2f} cm)", flush=True)
-    order = {(j.fc, j.variant): i for i, j in enumerate(jobs)}
+    order = {(j.fc, j.variant if j.estimate == "ideal" else f"{j.variant}@{j.estimate}"): i
+             for i, j in enumerate(jobs)}
     return sorted(results, key=lambda r: order[(r.fc, r.variant)])
 
 

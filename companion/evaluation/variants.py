@@ -9,7 +9,7 @@ from typing import Literal
 import numpy as np
 from pydantic import BaseModel, ConfigDict
 
-from companion.config import Gains, Method, TrackerConfig, method_for
+from companion.config import Gains, Method, TrackerConfig, load_tuned_gains, method_for
 from companion.evaluation.oracle import OraclePredictor
 from companion.learning.model import Model, load_model
 from companion.learning.network import Network
@@ -84,9 +84,19 @@ def random_init(model: Model, seed: int) -> Model:
 
 
 def variant_method(v: Variant, cfg: TrackerConfig, fc: str, gains: Gains | None = None,
-                   tuned: dict[str, dict[str, Gains]] | None = None) -> Method:
-    """The variant's method with its gains: given, else tuned for (fc, variant), else default."""
-    m = method_for(cfg, v.method, fc, gains_key=v.name, tuned=tuned)
+                   tuned: dict[str, dict[str, Gains]] | None = None,
+                   estimate: str = "ideal") -> Method:
+    """The variant's method with its gains: given, else tuned for (fc, variant) under the
+    estimate profile flown (`name@vision`, tuned by `companion tune --estimate vision`), else
+    tuned for (fc, variant) on the truth, else default."""
+    table = load_tuned_gains() if tuned is None else tuned
+    key = v.name
+    profile = estimate.split("@", 1)[0]
+    for candidate in (f"{v.name}@{estimate}", f"{v.name}@{profile}"):
+        if estimate != "ideal" and candidate in table.get(fc, {}):
+            key = candidate
+            break
+    m = method_for(cfg, v.method, fc, gains_key=key, tuned=table)
     if gains is not None:
         m = m.model_copy(update={"gains": gains})
     if not v.relearn and m.monitor is not None:

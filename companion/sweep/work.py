@@ -56,7 +56,8 @@ def _run(chunk: Chunk, sweep: str, param_columns: tuple[str, ...]) -> list[Row]:
     cfg, variants, models, tuned = _setup()
     traj = chunk.mission.trajectory()
     obstacles = tuple(chunk.mission.obstacles_ned())
-    methods = {v: variant_method(variants[v], cfg, chunk.fc, tuned=tuned) for v in chunk.variants}
+    methods = {v: variant_method(variants[v], cfg, chunk.fc, tuned=tuned, estimate=chunk.estimate)
+               for v in chunk.variants}
     profile = parse_estimate(chunk.estimate)
     specs: list[RowSpec] = []
     for case in chunk.cases:
