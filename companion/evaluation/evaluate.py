@@ -108,8 +108,8 @@ def run_job(job: Job) -> tuple[list[Row], list[Trace]]:
         mine = [r for r in runs if r.variant == v]
         dev = [path_deviation(traj, r.p) for r in mine]
         track = [tracking_error(traj, r.t, r.p) for r in mine]
-        floor = [estimate_floor(traj, r.p, r.est_err) if r.est_err is not None
-                 else np.zeros(1) for r in mine]
+        floor = [estimate_floor(traj, r.p, r.est_err) if r.est_err is not None and r.est_err.any()
+                 else np.zeros(1) for r in mine]  # the truth: no floor at all
         rows.append(_row(job.scenario, job.fc, v, mine, dev, track, job.estimate, floor))
         first = mine[0]
         traces.append(Trace(job.scenario, job.fc, v, first.t, first.p, first.r, dev[0],

@@ -6,7 +6,7 @@
 # errors (paired). Deviations are measured on the true state.
 name: estimates
 seed: 12
-variants: [baseline, no_predictor, best]
+variants: [no_predictor, best]
 fc: [pd, px4]
 estimates: [mocap, vision]
 estimate_delay_s: {uniform: [0.0, 0.06]}
