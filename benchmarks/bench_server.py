@@ -22,7 +22,7 @@ def cpu_seconds(pid: int) -> float:
 def measure(speed: float, wall_s: float) -> dict[str, float]:
     """CPU share (fraction of one core) and achieved simulated/wall time ratio."""
     with sitl_process(speed=speed) as sitl:
-        client = MavClient(sitl.offboard_port)
+        client = MavClient.offboard(sitl)
         try:
             client.heartbeat()  # attach, as MAVSDK would: both links now stream
             client.recv("HEARTBEAT", 10.0, lambda m: m.get_srcSystem() == sitl.system_id)

@@ -13,7 +13,7 @@ from pathlib import Path
 
 from sitl.faults import Fault, load_scenario, parse_fault_spec
 from sitl.mavlink.codec import MAV_PARAM_TYPE_INT32
-from sitl.mavlink.link import Address
+from sitl.mavlink.link import PARTNERS, Address
 from sitl.mavlink.params import load_param_table
 from sitl.mavlink.server import PortInUseError, ServerOptions, SitlServer
 from sitl.yamlio import ParamsError
@@ -41,7 +41,8 @@ def build_parser() -> argparse.ArgumentParser:
                          description="Run an emulated PX4 autopilot. Ports follow PX4 SITL: the "
                          "offboard link listens on 14580+i and sends to 127.0.0.1:14540+i "
                          "(MAVSDK: udpin://0.0.0.0:14540+i), the GCS link listens on 18570+i and "
-                         "sends to 127.0.0.1:14550; both answer whoever writes to them.")
+                         "sends to 127.0.0.1:14550. Each link talks to one partner and keeps it "
+                         "(docs/sitl.md).")
     run.add_argument("-i", "--instance", type=int, default=0, help="instance i: system id i+1, "
                      "ports offset by i (default 0)")
     run.add_argument("--speed", type=float, default=1.0, help="simulated seconds per wall "
@@ -63,6 +64,22 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--gcs-port", type=_port, help="GCS link local port (18570+i)")
     run.add_argument("--gcs-remote", type=_address, metavar="HOST:PORT",
                      help="GCS link destination (127.0.0.1:14550)")
+    run.add_argument("--offboard-partner", choices=PARTNERS, default="remote",
+                     help="remote: send only to --offboard-remote, as PX4 started with -t (a "
+                     "companion listening there: MAVSDK udpin://0.0.0.0:14540+i); first: latch "
+                     "the first sender, as PX4's stock SITL (a companion that dials in, e.g. "
+                     "udpout://HOST:14580+i) (default remote)")
+    run.add_argument("--gcs-partner", choices=PARTNERS, default="first",
+                     help="the same for the GCS link (default first)")
+    run.add_argument("--signing-key", type=Path, metavar="FILE",
+                     help="MAVLink 2 signing key file (PX4's 40 bytes: key + uint64 timestamp, "
+                     "or 32 raw bytes, or 64 hex digits); if it exists signing is on, unsigned "
+                     "input refused; SETUP_SIGNING writes it")
+    run.add_argument("--link-delay-ms", type=float, default=0.0, metavar="D",
+                     help="emulated latency of the offboard link, ms (default 0)")
+    run.add_argument("--link-jitter-ms", type=float, default=0.0, metavar="J",
+                     help="the latency wanders within D +/- J ms, in order (default 0)")
+    run.add_argument("--link-seed", type=int, help="seed of the jitter (default: the instance)")
     run.add_argument("--log-level", default="INFO", choices=["DEBUG", "INFO", "WARNING", "ERROR"])
     params = sub.add_parser("params", help="list the MAVLink parameters with defaults and units")
     params.add_argument("--file", type=Path, help="another parameter table file")
@@ -76,7 +93,7 @@ def _faults(specs: Sequence[str], scenario: Path | None) -> list[Fault]:
 
 
 async def _serve(o: ServerOptions) -> int:
-    server = SitlServer(o)
+    server = SitlServer(o)  # a bad key file raises KeyFileError, a ValueError: exit 2
     try:
         await server.start()
     except PortInUseError as exc:
@@ -88,11 +105,23 @@ async def _serve(o: ServerOptions) -> int:
         loop.add_signal_handler(sig, stop.set)
     print(f"sitl: instance {o.instance}, system id {server.system_id}, vehicle "
           f"{server.vehicle.name}, fc {server.fc.name}, speed {o.speed:g}x", flush=True)
+    partners = {"offboard": o.offboard_partner, "gcs": o.gcs_partner}
     for name, (port, remote) in o.ports.items():
         hint = (f"MAVSDK: udpin://0.0.0.0:{remote[1]}" if name == "offboard"
                 else f"QGroundControl or mavproxy.py --master=udpin:0.0.0.0:{remote[1]}")
-        print(f"sitl: {name} link listening on {o.bind}:{port}, sending to "
+        whom = ("only" if partners[name] == "remote"
+                else "until the first sender, then only to that one")
+        print(f"sitl: {name} link listening on {o.bind}:{port}, sending {whom} to "
               f"{remote[0]}:{remote[1]} ({hint})", flush=True)
+    if server.signing.active:
+        print(f"sitl: MAVLink signing on (key {o.signing_key}): unsigned input refused",
+              flush=True)
+    elif o.signing_key is not None:
+        print(f"sitl: MAVLink signing off until SETUP_SIGNING (it will write {o.signing_key})",
+              flush=True)
+    if o.link_delay_ms or o.link_jitter_ms:
+        print(f"sitl: offboard link delay {o.link_delay_ms:g} +/- {o.link_jitter_ms:g} ms",
+              flush=True)
     for fault in o.faults:
         print(f"sitl: fault {fault}", flush=True)
     if o.tlog is not None:
@@ -126,7 +155,10 @@ def main(argv: Sequence[str] | None = None) -> int:
             instance=args.instance, speed=args.speed, fc=args.fc, vehicle=args.vehicle,
             faults=_faults(args.fault, args.scenario), tlog=args.tlog, bind=args.bind,
             offboard_port=args.offboard_port, offboard_remote=args.offboard_remote,
-            gcs_port=args.gcs_port, gcs_remote=args.gcs_remote)
+            gcs_port=args.gcs_port, gcs_remote=args.gcs_remote,
+            offboard_partner=args.offboard_partner, gcs_partner=args.gcs_partner,
+            signing_key=args.signing_key, link_delay_ms=args.link_delay_ms,
+            link_jitter_ms=args.link_jitter_ms, link_seed=args.link_seed)
         return asyncio.run(_serve(options))
     except (ParamsError, FileNotFoundError, ValueError) as exc:
         print(f"sitl: {exc}", file=sys.stderr)

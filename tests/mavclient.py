@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import contextlib
 import math
+import os
 import struct
 import time
 from collections.abc import Callable
@@ -17,11 +18,32 @@ GCS_SYSID, GCS_COMPID = 255, 190
 
 
 class MavClient:
-    def __init__(self, port: int, sysid: int = GCS_SYSID, compid: int = GCS_COMPID) -> None:
+    """Writes to the SITL's `port`; with `listen`, from (and at) that local port.
+
+    The offboard link sends only to its configured remote, 14540 + i (PX4 with -t), so a
+    client on that link listens there, as MAVSDK's udpin://0.0.0.0:14540+i does; the GCS link
+    latches its first sender, so any port will do there.
+    """
+
+    def __init__(self, port: int, sysid: int = GCS_SYSID, compid: int = GCS_COMPID,
+                 listen: int | None = None) -> None:
+        # MAVLink 2 from the first packet (as MAVSDK): pymavlink otherwise starts in MAVLink 1
+        # and swaps its encoder, signing setup included, when the first v2 frame comes in
+        os.environ["MAVLINK20"] = "1"
         self.conn = mavutil.mavlink_connection(f"udpout:127.0.0.1:{port}", source_system=sysid,
                                                source_component=compid, dialect="common")
-        self.mav = self.conn.mav
+        if listen is not None:
+            self.conn.port.bind(("127.0.0.1", listen))
         self.seen: list[Any] = []
+
+    @property
+    def mav(self) -> Any:
+        return self.conn.mav
+
+    @classmethod
+    def offboard(cls, sitl: Any, sysid: int = GCS_SYSID, compid: int = GCS_COMPID) -> MavClient:
+        """A client on the offboard link of `sitl` (a SitlProcess), where its companion sits."""
+        return cls(sitl.offboard_port, sysid, compid, listen=14540 + sitl.instance)
 
     def close(self) -> None:
         self.conn.close()

@@ -80,7 +80,7 @@ def test_the_parser_survives_every_kind_of_garbage() -> None:
 def test_ten_thousand_hostile_packets_while_holding_offboard() -> None:
     rng = random.Random(7)
     with sitl_process() as sitl:
-        c = MavClient(sitl.offboard_port)
+        c = MavClient.offboard(sitl)
         sysid = sitl.system_id
         attacker = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         try:

@@ -102,7 +102,7 @@ def test_pymavlink_parameters_commands_offboard_and_motor_failure() -> None:
 def test_prearm_checks_refuse_arming_with_a_critical_battery() -> None:
     """Drain the simulated battery below BAT_CRIT_THR: arming is refused, with the reason."""
     with sitl_process(speed=4.0) as sitl:
-        c = MavClient(sitl.offboard_port)
+        c = MavClient.offboard(sitl)
         sysid = sitl.system_id
         try:
             c.heartbeat()

@@ -59,7 +59,7 @@ def test_params_command_lists_px4_names() -> None:
 def test_speed_factor_runs_simulated_time_fast_with_wall_clock_heartbeats() -> None:
     """At --speed 8: time_boot_ms advances ~8x the wall clock; heartbeats stay 1 per second."""
     with sitl_process(speed=8.0) as sitl:
-        c = MavClient(sitl.offboard_port)
+        c = MavClient.offboard(sitl)
         try:
             c.heartbeat()
             first = c.recv("HEARTBEAT", 10.0, lambda m: m.get_srcSystem() == sitl.system_id)
@@ -82,7 +82,7 @@ def test_speed_factor_runs_simulated_time_fast_with_wall_clock_heartbeats() -> N
 def test_tlog_records_packets_in_and_out_for_standard_tools(tmp_path: Path) -> None:
     path = tmp_path / "flight.tlog"
     with sitl_process("--tlog", str(path), speed=2.0) as sitl:
-        c = MavClient(sitl.offboard_port)
+        c = MavClient.offboard(sitl)
         try:
             c.heartbeat()
             c.recv("HEARTBEAT", 10.0, lambda m: m.get_srcSystem() == sitl.system_id)
@@ -108,7 +108,7 @@ def test_instances_run_side_by_side_with_their_own_ids_and_ports() -> None:
     with sitl_process() as a, sitl_process("--fc", "pd") as b:
         assert a.instance != b.instance
         for sitl in (a, b):
-            c = MavClient(sitl.offboard_port)
+            c = MavClient.offboard(sitl)
             try:
                 c.heartbeat()
                 hb = c.recv("HEARTBEAT", 10.0)

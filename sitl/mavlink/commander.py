@@ -207,6 +207,21 @@ class Commander:
         self.offboard = OffboardSetpoint(sp, self.engine.t)
         return True
 
+    def stalled(self, seconds: float) -> None:
+        """The process stood still for `seconds` (simulated): count them against COM_OF_LOSS_T.
+
+        Simulated time stops with the process, so without this a pause would go unnoticed and
+        the setpoints queued meanwhile would be flown as if on time. A real autopilot's
+        offboard timer keeps running: the pause ages the last setpoint, and a pause longer than
+        the timeout is an offboard loss, acted on now, before any later setpoint can refresh it.
+        """
+        if self.offboard is not None:
+            self.offboard = OffboardSetpoint(self.offboard.setpoint,
+                                             self.offboard.received_t - seconds)
+        if (self.armed and not self.landed and self.mode == FlightMode.OFFBOARD
+                and not self.offboard_fresh(self.engine.t)):
+            self._offboard_lost()
+
     # ------------------------------------------------------------------ the periodic step
     def update(self) -> None:
         """One commander period: battery, land detector, failsafes, then the engine setpoint."""

@@ -14,6 +14,7 @@ from sitl.mavlink.codec import decode_param, encode_param, param_id
 from sitl.mavlink.commander import ACCEPTED, DENIED, UNSUPPORTED, Commander
 from sitl.mavlink.modes import FlightMode
 from sitl.mavlink.navigator import Setpoint
+from sitl.mavlink.signing import is_signed
 
 if TYPE_CHECKING:
     from sitl.mavlink.link import Link
@@ -81,6 +82,7 @@ class Dispatcher:
             "PARAM_REQUEST_LIST": self.param_request_list, "PARAM_SET": self.param_set,
             "PING": self.ping, "TIMESYNC": self.timesync,
             "MISSION_REQUEST_LIST": self.mission_request_list, "MISSION_COUNT": self.mission_count,
+            "SETUP_SIGNING": self.setup_signing,
         }
         self._commands: dict[int, Callable[[Link, Any, list[float]], int]] = {
             mav.MAV_CMD_COMPONENT_ARM_DISARM: self.cmd_arm_disarm,
@@ -259,3 +261,12 @@ class Dispatcher:
         if self.for_us(msg):
             link.send(mav.MAVLink_mission_ack_message(msg.get_srcSystem(), msg.get_srcComponent(),
                                                       mav.MAV_MISSION_UNSUPPORTED, msg.mission_type))
+
+    def setup_signing(self, link: Link, msg: Any) -> None:
+        """PX4's check_for_signing: store the key (and its file); no answer, as PX4."""
+        if not self.for_us(msg):
+            return
+        key = bytes(int(b) & 0xFF for b in msg.secret_key)  # pymavlink gives a list of ints
+        outcome = link.check.key.setup(key, int(msg.initial_timestamp), is_signed(msg))
+        log.warning("SETUP_SIGNING from %d/%d on the %s link: %s", msg.get_srcSystem(),
+                    msg.get_srcComponent(), link.name, outcome)

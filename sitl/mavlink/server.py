@@ -21,8 +21,10 @@ from sitl.faults import Fault, Wind
 from sitl.fcparams import load_fc
 from sitl.mavlink.commander import Commander
 from sitl.mavlink.handlers import Dispatcher
-from sitl.mavlink.link import Address, Link
+from sitl.mavlink.link import PARTNERS, Address, Link, Partner, open_socket
+from sitl.mavlink.linkdelay import LinkDelay
 from sitl.mavlink.params import load_param_table
+from sitl.mavlink.signing import SigningKey
 from sitl.mavlink.telemetry import STREAMABLE, StreamSchedule, Telemetry
 from sitl.mavlink.tlog import TlogWriter
 from sitl.vehicle import load_vehicle
@@ -36,10 +38,9 @@ SIM_CHANNELS = {"SIM_THR_EFF1": L.CH_THRUST, "SIM_THR_EFF2": L.CH_THRUST + 1,
                 "SIM_WIND_N": L.CH_WIND, "SIM_WIND_E": L.CH_WIND + 1, "SIM_WIND_D": L.CH_WIND + 2,
                 "SIM_WIND_GUST": L.CH_GUST}
 _BEHIND_RESYNC_S = 0.5  # wall seconds behind schedule before the clock stops catching up
-
-
-def _factory(link: Link) -> Any:
-    return lambda: link
+# wall seconds the event loop ran late beyond its own schedule: the process was stopped (SIGSTOP,
+# a frozen container, a debugger); far above the loop's normal lateness, far below COM_OF_LOSS_T
+_STALL_S = 0.25
 
 
 class PortInUseError(OSError):
@@ -63,6 +64,12 @@ class ServerOptions:
     gcs_remote: Address | None = None  # default 127.0.0.1:14550
     sim_config: Path | None = None
     param_file: Path | None = None
+    offboard_partner: Partner = "remote"  # PX4 with -t: the companion's address, fixed
+    gcs_partner: Partner = "first"  # PX4's stock GCS link: the first ground station to write
+    signing_key: Path | None = None  # PX4's key file; absent = signing off until SETUP_SIGNING
+    link_delay_ms: float = 0.0  # emulated latency of the offboard link, ms
+    link_jitter_ms: float = 0.0  # +/- around it, ms
+    link_seed: int | None = None  # default: the instance
 
     def __post_init__(self) -> None:
         if not 0 <= self.instance <= 253:
@@ -70,6 +77,12 @@ class ServerOptions:
                              f"got {self.instance}")
         if not (math.isfinite(self.speed) and 0.05 <= self.speed <= 1000):
             raise ValueError(f"speed must lie in [0.05, 1000], got {self.speed}")
+        for name, partner in (("offboard", self.offboard_partner), ("gcs", self.gcs_partner)):
+            if partner not in PARTNERS:
+                raise ValueError(f"{name} partner must be one of {', '.join(PARTNERS)}, "
+                                 f"got {partner!r}")
+        if self.link_delay_ms or self.link_jitter_ms:
+            self.link_delay()  # range checks with the reason
         ports = self.ports
         if ports["offboard"][0] == ports["gcs"][0]:
             raise ValueError(f"offboard and gcs links would share UDP port {ports['gcs'][0]}")
@@ -83,6 +96,16 @@ class ServerOptions:
                          self.offboard_remote or ("127.0.0.1", 14540 + i)),
             "gcs": (self.gcs_port or 18570 + i, self.gcs_remote or ("127.0.0.1", 14550)),
         }
+
+    def link_delay(self) -> LinkDelay | None:
+        """The offboard link's emulated latency, or None without one."""
+        if not (math.isfinite(self.link_delay_ms) and math.isfinite(self.link_jitter_ms)):
+            raise ValueError(f"link delay and jitter must be finite, got {self.link_delay_ms} "
+                             f"and {self.link_jitter_ms} ms")
+        if self.link_delay_ms == 0 and self.link_jitter_ms == 0:
+            return None
+        seed = self.instance if self.link_seed is None else self.link_seed
+        return LinkDelay(self.link_delay_ms / 1e3, self.link_jitter_ms / 1e3, seed)
 
 
 class SitlServer:
@@ -113,7 +136,11 @@ class SitlServer:
                                    o.instance)
         self.dispatcher = Dispatcher(self)
         self.tlog = TlogWriter(o.tlog) if o.tlog is not None else None
+        self.signing = SigningKey(o.signing_key)  # one key for both links, as PX4
         self.links: dict[str, Link] = {}
+        self.stalls = 0  # times the process was found to have stood still
+        self._loop: asyncio.AbstractEventLoop | None = None
+        self._awake: float | None = None  # loop time the simulation last ran or is due to run
         self.clock_resyncs = 0
         self.max_lag_s = 0.0  # the furthest the simulation fell behind the wall clock
         self.paced_from: tuple[float, float] | None = None  # (loop time, simulated time)
@@ -146,13 +173,16 @@ class SitlServer:
     # ------------------------------------------------------------------ lifecycle
     async def start(self) -> None:
         """Open both UDP links; raises PortInUseError naming the port if one is taken."""
-        loop = asyncio.get_running_loop()
-        for name, (port, remote) in self.options.ports.items():
-            link = Link(name, self.system_id, remote, StreamSchedule(self.config.streams[name]),
-                        self.dispatcher.handle, self.tlog)
+        self._loop = asyncio.get_running_loop()
+        partners = {"offboard": self.options.offboard_partner, "gcs": self.options.gcs_partner}
+        for link_id, (name, (port, remote)) in enumerate(self.options.ports.items()):
+            link = Link(name, self.system_id, link_id, remote, partners[name],
+                        StreamSchedule(self.config.streams[name]), self.dispatcher.handle,
+                        self.tlog, self.signing,
+                        self.options.link_delay() if name == "offboard" else None)
+            link.stall_check = self._stall_check
             try:
-                await loop.create_datagram_endpoint(_factory(link),
-                                                    local_addr=(self.options.bind, port))
+                await link.open(open_socket(self.options.bind, port))
             except OSError as exc:
                 self.close()
                 raise PortInUseError(
@@ -202,10 +232,12 @@ class SitlServer:
         self.paced_from = (wall0, sim0)
         try:
             while not stop.is_set():
+                self._stall_check()
                 self.step(n_sub)
                 lag = loop.time() - (wall0 + (self.engine.t - sim0) / speed)
                 self.max_lag_s = max(self.max_lag_s, lag)
                 if lag < 0:
+                    self._awake = loop.time() - lag
                     await asyncio.sleep(-lag)
                     continue
                 if lag > _BEHIND_RESYNC_S:  # overloaded machine: slow down instead of bursting
@@ -214,9 +246,47 @@ class SitlServer:
                         log.warning("simulation %.2f s behind the wall clock at %gx; resyncing "
                                     "(%d times so far)", lag, speed, self.clock_resyncs)
                     wall0, sim0 = loop.time(), self.engine.t
+                self._awake = loop.time()
                 await asyncio.sleep(0)  # let datagrams in
         finally:  # run() cancels this task at the stop: mark where pacing ended either way
             self.paced_until = (loop.time(), self.engine.t)
+
+    def _stall_check(self, link: Link | None = None, data: bytes = b"",
+                     addr: Address = ("", 0)) -> bool:
+        """After the process stood still: no replay of the setpoints that queued up meanwhile.
+
+        Called by the simulation loop and by each link before it handles a datagram (which then
+        is the first of the queued ones). Everything queued is read at once; commands and the
+        rest are handled, setpoints are not flown in a burst: the pause counts against the
+        offboard timeout, and only if it was shorter than COM_OF_LOSS_T is the newest setpoint
+        applied. True if a stall was found (the datagram has then been handled).
+        """
+        if self._loop is None or self._awake is None:
+            return False
+        now = self._loop.time()
+        gap = now - self._awake
+        if gap < _STALL_S:
+            return False
+        self._awake = now
+        self.stalls += 1
+        stalled_s = gap * self.options.speed  # simulated seconds the vehicle's timers missed
+        datagrams, newest = 0, []
+        for each in self.links.values():
+            count, setpoint = each.drain((data, addr) if each is link else None)
+            datagrams += count
+            if setpoint is not None:
+                newest.append((each, setpoint))
+        self.commander.stalled(stalled_s)
+        fresh = stalled_s < self.params["COM_OF_LOSS_T"]
+        for each, setpoint in newest:
+            if fresh:
+                each.dispatch(setpoint)
+            else:
+                each.stale_setpoints += 1
+        dropped = sum(each.stale_setpoints for each in self.links.values())
+        log.warning("the process stood still for %.2f s; %d datagrams had queued up, %d "
+                    "setpoints dropped so far (stall %d)", gap, datagrams, dropped, self.stalls)
+        return True
 
     def pace(self) -> tuple[float, float]:
         """Simulated seconds served and the wall seconds they took, since pacing began."""
