@@ -337,6 +337,7 @@ def test_after_a_pause_of_the_process_queued_setpoints_are_not_flown() -> None:
                 stream()
                 time.sleep(0.05)
             sitl.proc.send_signal(signal.SIGCONT)
+            ahead = ref["x"] - before  # where the queued setpoints would take it
             xs = []
             end = time.monotonic() + 3.0
             while time.monotonic() < end:
@@ -346,12 +347,12 @@ def test_after_a_pause_of_the_process_queued_setpoints_are_not_flown() -> None:
         finally:
             c.close()
     jump = max(abs(x - before) for x in xs)
-    print(f"reference {ref['x']:.2f} m ahead of start; the vehicle moved {jump:.2f} m after "
-          f"the pause (was at {before:.2f} m)")
-    assert ref["x"] > before + 2.0  # the companion's setpoints were metres ahead
+    print(f"at the resume the setpoints were {ahead:.2f} m ahead of the vehicle; it moved "
+          f"{jump:.2f} m in the 3 s after the pause")
+    assert ahead > 2.0  # the companion's setpoints were metres ahead
     assert jump < 0.5, f"the vehicle moved {jump:.2f} m after the pause"
     assert hb.custom_mode == HOLD_MODE
-    assert "switching to AUTO_LOITER" in text.text
+    assert text.text.startswith("Failsafe activated: offboard lost")
     assert "the process stood still for 3." in "\n".join(sitl.output)
 
 
@@ -384,12 +385,15 @@ def test_the_link_delay_is_what_was_asked_for() -> None:
         finally:
             c.close()
     median = statistics.median(delays)
-    print(f"{len(delays)} SYSTEM_TIME samples: delay median {median * 1e3:.1f} ms, range "
-          f"{min(delays) * 1e3:.1f}..{max(delays) * 1e3:.1f} ms (asked 200 +/- 20)")
+    p5, p95 = (q for i, q in enumerate(statistics.quantiles(delays, n=20)) if i in (0, 18))
+    print(f"{len(delays)} SYSTEM_TIME samples: delay median {median * 1e3:.1f} ms, 5-95 % "
+          f"{p5 * 1e3:.1f}..{p95 * 1e3:.1f} ms, range {min(delays) * 1e3:.1f}.."
+          f"{max(delays) * 1e3:.1f} ms (asked 200 +/- 20)")
     assert len(delays) > 50
     assert median == pytest.approx(delay_s, rel=0.10)
-    assert min(delays) > delay_s - jitter_s - 0.005
-    assert max(delays) < delay_s + jitter_s + 0.05  # the client's own scheduling adds a little
+    assert min(delays) > delay_s - jitter_s - 0.005  # never early
+    assert p95 < delay_s + jitter_s + 0.02  # late only by the two processes' own scheduling
+    assert p95 - p5 > jitter_s  # the jitter is there
     assert boots == sorted(boots)  # nothing overtakes
 
 
