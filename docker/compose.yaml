@@ -6,12 +6,14 @@ services:
     image: localhost/meta-tracking-mosquitto:latest
   sitl:
     image: localhost/meta-tracking-sitl:latest
+    # --offboard-partner first: the companion dials in from its own container, so the offboard
+    # link latches it as its partner (PX4's stock SITL link, without -t)
     command: ["run", "--speed", "2", "--fc", "px4", "--scenario", "params/scenarios/f1star.yaml",
-              "--log-level", "WARNING"]
+              "--offboard-partner", "first", "--log-level", "WARNING"]
   companion:
     image: localhost/meta-tracking-companion:latest
     depends_on: [sitl, mosquitto]
-    # udpout: the companion writes first and the SITL answers whoever writes (as PX4 does)
+    # udpout: the companion writes first and the SITL latches it as its partner (as PX4 does)
     command: ["fly", "missions/paper-slalom.yaml", "--url", "udpout://sitl:14580",
               "--time-scale", "2", "--method", "best", "--mqtt", "mosquitto:1883",
               "--vehicle", "compose", "--fault", "F1star", "--log", "/tmp/logs"]

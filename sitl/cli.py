@@ -135,6 +135,12 @@ async def _serve(o: ServerOptions) -> int:
     print(f"sitl: stopped: {simulated:.1f} s simulated in {wall:.1f} s of wall "
           f"time ({factor:.3f}x), lag behind the wall clock at most {1e3 * server.max_lag_s:.1f} "
           f"ms, {server.clock_resyncs} clock resyncs, {cpu:.1f} s of CPU", flush=True)
+    for name, link in server.links.items():  # what the links kept out, for whoever looks
+        partner = f"{link.remote[0]}:{link.remote[1]}" if link.latched else "none"
+        print(f"sitl: {name} link: partner {partner}, {link.from_others} messages from other "
+              f"senders, {sum(link.check.refused.values())} refused by signing, "
+              f"{link.stale_setpoints} stale setpoints dropped ({server.stalls} stalls), "
+              f"{link.delay_drops} packets dropped by the emulated delay", flush=True)
     return 0
 
 

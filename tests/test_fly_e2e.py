@@ -249,7 +249,7 @@ def test_sigterm_mid_flight_commands_hold_and_exits() -> None:
         _, err = proc.communicate(timeout=20)
         gcs = MavClient(sitl.gcs_port)
         try:
-            gcs.heartbeat()  # the SITL answers whoever writes
+            gcs.heartbeat()  # the GCS link latches its first sender
             hb = gcs.recv("HEARTBEAT", 5.0, every=gcs.heartbeat)
         finally:
             gcs.close()

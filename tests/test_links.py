@@ -4,6 +4,7 @@ pause, an emulated link latency. Live tests use SITL instances 60-69."""
 from __future__ import annotations
 
 import asyncio
+import itertools
 import math
 import random
 import signal
@@ -106,7 +107,7 @@ def test_the_link_delay_keeps_its_order_its_range_and_its_mean() -> None:
     sends = [i * 0.003 for i in range(20_000)]  # 60 s of telemetry at 333 packets/s
     dues = [d.due(t) for t in sends]
     delays = [due - t for due, t in zip(dues, sends, strict=True)]
-    assert all(b >= a for a, b in zip(dues, dues[1:], strict=False))  # first in, first out
+    assert all(b >= a for a, b in itertools.pairwise(dues))  # first in, first out
     assert min(delays) >= 0.15 - 1e-9
     assert max(delays) <= 0.25 + 1e-9
     assert statistics.mean(delays) == pytest.approx(0.2, abs=0.005)
@@ -283,7 +284,8 @@ def test_setup_signing_stores_the_key_and_only_a_signed_blank_key_turns_it_off(
                                  allow_unsigned_callback=lambda _m, _id: False)
             assert c.recv("HEARTBEAT", 3.0, lambda m: m.get_srcSystem() == sysid).get_signed()
             stored = keyfile.read_bytes()
-            assert stored[:32] == KEY and struct.unpack("<Q", stored[32:])[0] >= start
+            assert stored[:32] == KEY
+            assert struct.unpack("<Q", stored[32:])[0] >= start
             assert keyfile.stat().st_mode & 0o077 == 0  # the owner's alone, as PX4's 0600
             c.conn.port.sendto(_command(_encoder(), sysid, mav.MAV_CMD_COMPONENT_ARM_DISARM, 0),
                                port)
