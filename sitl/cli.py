@@ -80,6 +80,8 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--link-jitter-ms", type=float, default=0.0, metavar="J",
                      help="the latency wanders within D +/- J ms, in order (default 0)")
     run.add_argument("--link-seed", type=int, help="seed of the jitter (default: the instance)")
+    run.add_argument("--link-delay-in", action="store_true",
+                     help="delay what arrives on the offboard link as well (the same D +/- J)")
     run.add_argument("--log-level", default="INFO", choices=["DEBUG", "INFO", "WARNING", "ERROR"])
     params = sub.add_parser("params", help="list the MAVLink parameters with defaults and units")
     params.add_argument("--file", type=Path, help="another parameter table file")
@@ -120,8 +122,8 @@ async def _serve(o: ServerOptions) -> int:
         print(f"sitl: MAVLink signing off until SETUP_SIGNING (it will write {o.signing_key})",
               flush=True)
     if o.link_delay_ms or o.link_jitter_ms:
-        print(f"sitl: offboard link delay {o.link_delay_ms:g} +/- {o.link_jitter_ms:g} ms",
-              flush=True)
+        print(f"sitl: offboard link delay {o.link_delay_ms:g} +/- {o.link_jitter_ms:g} ms "
+              f"{'each way' if o.link_delay_in else 'outgoing'}", flush=True)
     for fault in o.faults:
         print(f"sitl: fault {fault}", flush=True)
     if o.tlog is not None:
@@ -164,7 +166,8 @@ def main(argv: Sequence[str] | None = None) -> int:
             gcs_port=args.gcs_port, gcs_remote=args.gcs_remote,
             offboard_partner=args.offboard_partner, gcs_partner=args.gcs_partner,
             signing_key=args.signing_key, link_delay_ms=args.link_delay_ms,
-            link_jitter_ms=args.link_jitter_ms, link_seed=args.link_seed)
+            link_jitter_ms=args.link_jitter_ms, link_seed=args.link_seed,
+            link_delay_in=args.link_delay_in)
         return asyncio.run(_serve(options))
     except (ParamsError, FileNotFoundError, ValueError) as exc:
         print(f"sitl: {exc}", file=sys.stderr)

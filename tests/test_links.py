@@ -361,10 +361,12 @@ def test_after_a_pause_of_the_process_queued_setpoints_are_not_flown() -> None:
 # ---------------------------------------------------------------------- live: latency
 @pytest.mark.mavlink
 def test_the_link_delay_is_what_was_asked_for() -> None:
-    """--link-delay-ms 200 --link-jitter-ms 20: SYSTEM_TIME carries the SITL's wall clock when
-    sent; the client's receive time against it is the link's latency, in order."""
+    """--link-delay-ms 200 --link-jitter-ms 20 --link-delay-in: SYSTEM_TIME carries the SITL's
+    wall clock when sent, so the client's receive time against it is the outgoing latency; a
+    PING's round trip crosses the link both ways. Nothing overtakes."""
     delay_s, jitter_s = 0.2, 0.02
-    with sitl_process("--link-delay-ms", "200", "--link-jitter-ms", "20", instance=64) as sitl:
+    with sitl_process("--link-delay-ms", "200", "--link-jitter-ms", "20", "--link-delay-in",
+                      instance=64) as sitl:
         c = MavClient.offboard(sitl)
         sysid = sitl.system_id
         try:
@@ -373,29 +375,44 @@ def test_the_link_delay_is_what_was_asked_for() -> None:
             ack = c.command(sysid, mav.MAV_CMD_SET_MESSAGE_INTERVAL,
                             float(mav.MAVLINK_MSG_ID_SYSTEM_TIME), 50_000.0)
             assert ack.result == 0
-            delays, boots = [], []
-            end = time.monotonic() + 5.0
+            delays, boots, trips = [], [], []
+            pings: dict[int, float] = {}  # seq -> when sent
+            next_ping = time.monotonic()
+            end = time.monotonic() + 6.0
+            sent = 0
             while time.monotonic() < end:
-                msg = c.conn.recv_match(blocking=True, timeout=0.05)
-                now = time.time()
+                if time.monotonic() >= next_ping and sent < 25:
+                    pings[sent] = time.monotonic()
+                    c.mav.ping_send(int(time.time() * 1e6), sent, 0, 0)
+                    sent += 1
+                    next_ping += 0.2
+                msg = c.conn.recv_match(blocking=True, timeout=0.01)
+                now, mono = time.time(), time.monotonic()
                 if msg is None:
                     continue
-                if msg.get_type() == "SYSTEM_TIME":
+                kind = msg.get_type()
+                if kind == "SYSTEM_TIME":
                     delays.append(now - msg.time_unix_usec / 1e6)
-                if msg.get_type() == "LOCAL_POSITION_NED":
+                elif kind == "LOCAL_POSITION_NED":
                     boots.append(msg.time_boot_ms)
+                elif kind == "PING" and msg.seq in pings:
+                    trips.append(mono - pings.pop(msg.seq))
         finally:
             c.close()
     median = statistics.median(delays)
     p5, p95 = (q for i, q in enumerate(statistics.quantiles(delays, n=20)) if i in (0, 18))
+    trip = statistics.median(trips)
     print(f"{len(delays)} SYSTEM_TIME samples: delay median {median * 1e3:.1f} ms, 5-95 % "
           f"{p5 * 1e3:.1f}..{p95 * 1e3:.1f} ms, range {min(delays) * 1e3:.1f}.."
-          f"{max(delays) * 1e3:.1f} ms (asked 200 +/- 20)")
+          f"{max(delays) * 1e3:.1f} ms (asked 200 +/- 20); {len(trips)} PING round trips: "
+          f"median {trip * 1e3:.1f} ms (asked 2 x 200)")
     assert len(delays) > 50
     assert median == pytest.approx(delay_s, rel=0.10)
     assert min(delays) > delay_s - jitter_s - 0.005  # never early
     assert p95 < delay_s + jitter_s + 0.02  # late only by the two processes' own scheduling
     assert p95 - p5 > jitter_s  # the jitter is there
+    assert len(trips) >= 20
+    assert trip == pytest.approx(2 * delay_s, rel=0.10)
     assert boots == sorted(boots)  # nothing overtakes
 
 

@@ -16,14 +16,13 @@ from __future__ import annotations
 import asyncio
 import logging
 import socket
-from collections import deque
 from collections.abc import Callable, Iterator
 from typing import Any, Literal
 
 from pymavlink.dialects.v20 import common as mav
 
 from sitl.mavlink.codec import ParseStats, parse_datagram
-from sitl.mavlink.linkdelay import MAX_QUEUED, LinkDelay
+from sitl.mavlink.linkdelay import DelayedQueue, LinkDelay
 from sitl.mavlink.signing import SignatureCheck, SigningKey
 from sitl.mavlink.telemetry import StreamSchedule
 from sitl.mavlink.tlog import TlogWriter
@@ -57,7 +56,8 @@ class Link(asyncio.DatagramProtocol):
     def __init__(self, name: str, system_id: int, link_id: int, remote: Address,
                  partner: Partner, streams: StreamSchedule,
                  on_message: Callable[[Link, Any], None], tlog: TlogWriter | None,
-                 signing: SigningKey | None = None, delay: LinkDelay | None = None) -> None:
+                 signing: SigningKey | None = None, delay: LinkDelay | None = None,
+                 delay_in: LinkDelay | None = None) -> None:
         self.name = name
         self.link_id = link_id  # MAVLink signing link id: one per link of this vehicle
         self.remote = remote  # the partner once latched; before that where PX4 would send
@@ -68,15 +68,14 @@ class Link(asyncio.DatagramProtocol):
         self.from_others = 0  # accepted messages from a sender that is not the partner
         self.sent = 0
         self.send_errors = 0
-        self.delay_drops = 0  # packets dropped because the emulated link's queue was full
         self.stale_setpoints = 0  # setpoints dropped because they queued up during a stall
         self.stall_check: StallCheck | None = None
         self._encoder = mav.MAVLink(None, srcSystem=system_id, srcComponent=mav.MAV_COMP_ID_AUTOPILOT1)
         self._on_message = on_message
         self._tlog = tlog
-        self._delay = delay
-        self._queue: deque[tuple[float, bytes]] = deque()
-        self._timer: asyncio.TimerHandle | None = None
+        self._delays = (delay, delay_in)
+        self._out: DelayedQueue[bytes] | None = None  # the emulated latency, each way
+        self._in: DelayedQueue[tuple[bytes, Address]] | None = None
         self._sock: socket.socket | None = None
         self._transport: asyncio.DatagramTransport | None = None
         self._loop: asyncio.AbstractEventLoop | None = None
@@ -85,13 +84,29 @@ class Link(asyncio.DatagramProtocol):
         """Serve on a bound socket (open_socket)."""
         self._sock = sock
         self._loop = asyncio.get_running_loop()
+        out, into = self._delays
+        if out is not None:
+            self._out = DelayedQueue(out, self._loop, self._transmit)
+        if into is not None:
+            self._in = DelayedQueue(into, self._loop, lambda item: self._receive(*item))
         await self._loop.create_datagram_endpoint(lambda: self, sock=sock)
+
+    @property
+    def delay_drops(self) -> int:
+        """Packets dropped because the emulated link had MAX_QUEUED in flight already."""
+        return sum(q.dropped for q in (self._out, self._in) if q is not None)
 
     # asyncio protocol ------------------------------------------------------------
     def connection_made(self, transport: asyncio.BaseTransport) -> None:
         self._transport = transport  # type: ignore[assignment]  # a datagram transport here
 
     def datagram_received(self, data: bytes, addr: Address) -> None:
+        if self._in is not None:
+            self._in.put((data, addr))
+        else:
+            self._receive(data, addr)
+
+    def _receive(self, data: bytes, addr: Address) -> None:
         if self.stall_check is not None and self.stall_check(self, data, addr):
             return  # the process was stalled: the server drained this and the queued ones
         for msg in self._accept(data, addr):
@@ -135,6 +150,8 @@ class Link(asyncio.DatagramProtocol):
     def _queued(self, first: tuple[bytes, Address] | None) -> Iterator[tuple[bytes, Address]]:
         if first is not None:
             yield first
+        if self._in is not None:  # in flight on the emulated link: as stale as the rest
+            yield from self._in.take_all()
         for _ in range(MAX_DRAIN):
             if self._sock is None:
                 return
@@ -177,25 +194,10 @@ class Link(asyncio.DatagramProtocol):
             enc.signing.timestamp = key.next_timestamp()
         packet = msg.pack(enc)
         enc.seq = (enc.seq + 1) % 256  # pack() does not advance it
-        if self._delay is None or self._loop is None:
+        if self._out is None:
             self._transmit(packet)
-            return
-        if len(self._queue) >= MAX_QUEUED:
-            self.delay_drops += 1
-            return
-        due = self._delay.due(self._loop.time())
-        self._queue.append((due, packet))
-        if self._timer is None:
-            self._timer = self._loop.call_at(due, self._flush)
-
-    def _flush(self) -> None:
-        assert self._loop is not None
-        self._timer = None
-        now = self._loop.time()
-        while self._queue and self._queue[0][0] <= now:
-            self._transmit(self._queue.popleft()[1])
-        if self._queue:
-            self._timer = self._loop.call_at(self._queue[0][0], self._flush)
+        else:
+            self._out.put(packet)
 
     def _transmit(self, packet: bytes) -> None:
         if self._transport is None or self._transport.is_closing():
@@ -210,8 +212,9 @@ class Link(asyncio.DatagramProtocol):
             self._tlog.write(packet)
 
     def close(self) -> None:
-        if self._timer is not None:
-            self._timer.cancel()
+        for queue in (self._out, self._in):
+            if queue is not None:
+                queue.close()
         if self._transport is not None:
             self._transport.close()
         elif self._sock is not None:

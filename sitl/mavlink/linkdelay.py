@@ -2,7 +2,13 @@
 
 from __future__ import annotations
 
+import asyncio
 import random
+from collections import deque
+from collections.abc import Callable
+from typing import Generic, TypeVar
+
+T = TypeVar("T")
 
 MAX_DELAY_S = 5.0  # s; a link slower than this is a lost link, which the failsafes cover
 MAX_QUEUED = 4096  # packets in flight; beyond it the newest are dropped (PX4 counts overruns)
@@ -52,3 +58,44 @@ class LinkDelay:
         """When a packet sent at wall time t (s) arrives; never before the one sent before it."""
         self._last_due = max(self._last_due, t + self._delay_at(t))
         return self._last_due
+
+
+class DelayedQueue(Generic[T]):
+    """Items handed on `delay` after they were put, in order, on the event loop; bounded."""
+
+    def __init__(self, delay: LinkDelay, loop: asyncio.AbstractEventLoop,
+                 deliver: Callable[[T], None]) -> None:
+        self.delay = delay
+        self.dropped = 0  # items refused because MAX_QUEUED were already in flight
+        self._loop = loop
+        self._deliver = deliver
+        self._items: deque[tuple[float, T]] = deque()
+        self._timer: asyncio.TimerHandle | None = None
+
+    def put(self, item: T) -> None:
+        if len(self._items) >= MAX_QUEUED:
+            self.dropped += 1
+            return
+        due = self.delay.due(self._loop.time())
+        self._items.append((due, item))
+        if self._timer is None:
+            self._timer = self._loop.call_at(due, self._flush)
+
+    def take_all(self) -> list[T]:
+        """Everything still in flight, oldest first, now (the queue is left empty)."""
+        items = [item for _, item in self._items]
+        self._items.clear()
+        return items
+
+    def _flush(self) -> None:
+        self._timer = None
+        now = self._loop.time()
+        while self._items and self._items[0][0] <= now:
+            self._deliver(self._items.popleft()[1])
+        if self._items:
+            self._timer = self._loop.call_at(self._items[0][0], self._flush)
+
+    def close(self) -> None:
+        if self._timer is not None:
+            self._timer.cancel()
+            self._timer = None

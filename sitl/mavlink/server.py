@@ -70,6 +70,7 @@ class ServerOptions:
     link_delay_ms: float = 0.0  # emulated latency of the offboard link, ms
     link_jitter_ms: float = 0.0  # +/- around it, ms
     link_seed: int | None = None  # default: the instance
+    link_delay_in: bool = False  # delay what the companion sends as well (independent draws)
 
     def __post_init__(self) -> None:
         if not 0 <= self.instance <= 253:
@@ -97,14 +98,15 @@ class ServerOptions:
             "gcs": (self.gcs_port or 18570 + i, self.gcs_remote or ("127.0.0.1", 14550)),
         }
 
-    def link_delay(self) -> LinkDelay | None:
-        """The offboard link's emulated latency, or None without one."""
+    def link_delay(self, incoming: bool = False) -> LinkDelay | None:
+        """The offboard link's emulated latency one way, or None without one."""
         if not (math.isfinite(self.link_delay_ms) and math.isfinite(self.link_jitter_ms)):
             raise ValueError(f"link delay and jitter must be finite, got {self.link_delay_ms} "
                              f"and {self.link_jitter_ms} ms")
-        if self.link_delay_ms == 0 and self.link_jitter_ms == 0:
+        if (self.link_delay_ms == 0 and self.link_jitter_ms == 0) or (
+                incoming and not self.link_delay_in):
             return None
-        seed = self.instance if self.link_seed is None else self.link_seed
+        seed = (self.instance if self.link_seed is None else self.link_seed) * 2 + incoming
         return LinkDelay(self.link_delay_ms / 1e3, self.link_jitter_ms / 1e3, seed)
 
 
@@ -179,7 +181,8 @@ class SitlServer:
             link = Link(name, self.system_id, link_id, remote, partners[name],
                         StreamSchedule(self.config.streams[name]), self.dispatcher.handle,
                         self.tlog, self.signing,
-                        self.options.link_delay() if name == "offboard" else None)
+                        self.options.link_delay() if name == "offboard" else None,
+                        self.options.link_delay(incoming=True) if name == "offboard" else None)
             link.stall_check = self._stall_check
             try:
                 await link.open(open_socket(self.options.bind, port))
