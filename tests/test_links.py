@@ -195,6 +195,30 @@ async def test_a_stray_heartbeat_and_a_flood_do_not_divert_the_companions_teleme
     assert received == 0
 
 
+@pytest.mark.mavlink
+def test_the_gcs_link_latches_its_first_sender_and_keeps_it() -> None:
+    """PX4's stock link (no -t): the first ground station to write is the partner until exit;
+    a second one is handled (its command runs) but answered nowhere but at the partner."""
+    with sitl_process(instance=66) as sitl:
+        first, second = MavClient(sitl.gcs_port), MavClient(sitl.gcs_port, sysid=250)
+        sysid = sitl.system_id
+        try:
+            first.heartbeat()
+            first.recv("HEARTBEAT", 10.0, lambda m: m.get_srcSystem() == sysid)
+            for _ in range(20):
+                second.heartbeat()
+            second.mav.command_long_send(sysid, 1, mav.MAV_CMD_COMPONENT_ARM_DISARM, 0, 1, 0, 0,
+                                         0, 0, 0, 0)
+            ack = first.recv("COMMAND_ACK", 3.0)  # the answer to the second goes to the partner
+            assert (ack.target_system, ack.result) == (250, mav.MAV_RESULT_ACCEPTED)
+            first.recv("LOCAL_POSITION_NED", 2.0)  # still streaming to the partner
+            assert second.conn.recv_match(blocking=True, timeout=2.0) is None
+        finally:
+            first.close()
+            second.close()
+    assert "21 messages from other senders" in "\n".join(sitl.output)
+
+
 # ---------------------------------------------------------------------- live: signing
 def _command(enc: mav.MAVLink, sysid: int, command: int, *params: float) -> bytes:
     p = [*params, *([0.0] * (7 - len(params)))]
