@@ -93,6 +93,26 @@ def test_offboard_loss_runs_com_obl_rc_act_after_com_of_loss_t(action: int, mode
     assert sim.c.system_status == 5  # MAV_STATE_CRITICAL
 
 
+def test_a_pause_of_the_process_counts_against_the_offboard_timeout() -> None:
+    """Simulated time stops with the process; stalled() ages the setpoint by the pause: a pause
+    shorter than COM_OF_LOSS_T changes nothing, a longer one is an offboard loss at once."""
+    sim = Sim()
+    sim.server.params.set("COM_OBL_RC_ACT", 5)
+    _airborne(sim)
+    hold = Setpoint((1.0, 0.0, -3.0), (0.0, 0.0, 0.0))
+    sim.run(0.2, offboard=hold)
+    assert sim.c.set_mode(FlightMode.OFFBOARD) == ACCEPTED
+    sim.run(1.0, offboard=hold)
+    sim.c.stalled(0.6)
+    assert sim.c.mode == FlightMode.OFFBOARD
+    sim.run(0.1, offboard=hold)  # a fresh setpoint after the short pause: on it goes
+    sim.c.stalled(0.6)
+    sim.c.stalled(0.6)  # two pauses without a setpoint between them add up
+    assert sim.c.mode == FlightMode.AUTO_LOITER
+    assert sim.c.failsafe
+    assert not sim.c.offboard_fresh(sim.e.t)
+
+
 def test_return_climbs_flies_home_and_lands() -> None:
     sim = Sim()
     sim.server.params.set("RTL_RETURN_ALT", 6.0)

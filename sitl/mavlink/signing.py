@@ -107,22 +107,20 @@ class SigningKey:
         self.timestamp = 0 if blank else timestamp
 
     def setup(self, key: bytes, timestamp: int, signed: bool) -> str:
-        """SETUP_SIGNING as PX4's check_for_signing: what happened, in words for the log."""
-        if timestamp == 0 and not any(key):
-            if self.key is None:
-                return "signing already off"
-            if not signed:
-                return "blank key refused: SETUP_SIGNING must be signed to switch signing off"
-            self._set(key, 0)
-            self._store()
-            return "signing switched off"
-        self._set(key, timestamp)
-        self._store()
-        return "signing key set"
+        """SETUP_SIGNING as PX4's check_for_signing: what happened, in words for the log.
 
-    def _store(self) -> None:
+        The file is written first (PX4 main does so too): a key that could not be stored is
+        not used, so the vehicle and its file never disagree. Raises OSError if it cannot.
+        """
+        blank = timestamp == 0 and not any(key)
+        if blank and self.key is None:
+            return "signing already off"
+        if blank and not signed:
+            return "blank key refused: SETUP_SIGNING must be signed to switch signing off"
         if self.path is not None:  # PX4 writes the SD card's key file; without one, memory only
-            write_key_file(self.path, self.key or bytes(KEY_BYTES), self.timestamp)
+            write_key_file(self.path, bytes(key), timestamp)
+        self._set(key, timestamp)
+        return "signing switched off" if blank else "signing key set"
 
     def next_timestamp(self) -> int:
         """A timestamp for the next outgoing packet: never behind the clock, always increasing."""
