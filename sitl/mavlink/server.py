@@ -38,9 +38,10 @@ SIM_CHANNELS = {"SIM_THR_EFF1": L.CH_THRUST, "SIM_THR_EFF2": L.CH_THRUST + 1,
                 "SIM_WIND_N": L.CH_WIND, "SIM_WIND_E": L.CH_WIND + 1, "SIM_WIND_D": L.CH_WIND + 2,
                 "SIM_WIND_GUST": L.CH_GUST}
 _BEHIND_RESYNC_S = 0.5  # wall seconds behind schedule before the clock stops catching up
-# wall seconds the event loop ran late beyond its own schedule: the process was stopped (SIGSTOP,
-# a frozen container, a debugger); far above the loop's normal lateness, far below COM_OF_LOSS_T
-_STALL_S = 0.25
+# wall seconds the event loop ran late beyond its own schedule that mean the process stood still
+# (SIGSTOP, a frozen container, a debugger): as much as makes the clock resync, so exactly the
+# simulated time that is lost is counted (a shorter delay is caught up, the timers see it)
+_STALL_S = _BEHIND_RESYNC_S
 
 
 class PortInUseError(OSError):
