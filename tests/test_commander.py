@@ -103,12 +103,14 @@ def test_a_pause_of_the_process_counts_against_the_offboard_timeout() -> None:
     sim.run(0.2, offboard=hold)
     assert sim.c.set_mode(FlightMode.OFFBOARD) == ACCEPTED
     sim.run(1.0, offboard=hold)
+    modes = []
     sim.c.stalled(0.6)
-    assert sim.c.mode == FlightMode.OFFBOARD
+    modes.append(sim.c.mode)
     sim.run(0.1, offboard=hold)  # a fresh setpoint after the short pause: on it goes
     sim.c.stalled(0.6)
     sim.c.stalled(0.6)  # two pauses without a setpoint between them add up
-    assert sim.c.mode == FlightMode.AUTO_LOITER
+    modes.append(sim.c.mode)
+    assert modes == [FlightMode.OFFBOARD, FlightMode.AUTO_LOITER]
     assert sim.c.failsafe
     assert not sim.c.offboard_fresh(sim.e.t)
 
