@@ -271,7 +271,7 @@ class SitlServer:
                 lag = loop.time() - (wall0 + (self.engine.t - sim0) / speed)
                 self.max_lag_s = max(self.max_lag_s, lag)
                 if lag < 0:
-                    self._awake = loop.time() - lag
+                    self._alive_until(loop.time() - lag)
                     await asyncio.sleep(-lag)
                     continue
                 if lag > _BEHIND_RESYNC_S:  # overloaded machine: slow down instead of bursting
@@ -280,10 +280,16 @@ class SitlServer:
                         log.warning("simulation %.2f s behind the wall clock at %gx; resyncing "
                                     "(%d times so far)", lag, speed, self.clock_resyncs)
                     wall0, sim0 = loop.time(), self.engine.t
-                self._awake = loop.time()
+                self._alive_until(loop.time())
                 await asyncio.sleep(0)  # let datagrams in
         finally:  # run() cancels this task at the stop: mark where pacing ended either way
             self.paced_until = (loop.time(), self.engine.t)
+
+    def _alive_until(self, due: float) -> None:
+        """The loop ran until now and is due again at `due`; a stop since it last said so (in
+        the step itself, say) is looked for first, or the new mark would hide it."""
+        self._stall_check()
+        self._awake = due
 
     def _stall_check(self, link: Link | None = None, data: bytes = b"",
                      addr: Address = ("", 0)) -> bool:
