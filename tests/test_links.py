@@ -1,5 +1,5 @@
 """The SITL's links as PX4 runs them: a latched partner, MAVLink 2 signing, no replay after a
-pause, an emulated link latency. Live tests use SITL instances 60-69."""
+pause, an emulated link latency. Live tests use SITL instances 60-66."""
 
 from __future__ import annotations
 
