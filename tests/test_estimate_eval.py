@@ -29,7 +29,8 @@ def test_ideal_reproduces_the_published_rows_exactly() -> None:
         old = published[(r.scenario, r.fc, r.variant)]
         assert (r.avg_dev_cm, r.max_dev_cm, r.relearns) == (old["avg_dev_cm"], old["max_dev_cm"],
                                                             old["relearns"])
-        assert r.estimate == "ideal" and r.estimate_floor_cm == 0.0
+        assert r.estimate == "ideal"
+        assert r.estimate_floor_cm == 0.0
 
 
 def _best(estimate: str, latency: str) -> float:
