@@ -8,15 +8,16 @@ position (flat earth: fine over a mission's few hundred metres).
 
 from __future__ import annotations
 
-import json
 import math
 from pathlib import Path
 from typing import Any
 
 from pydantic import ValidationError
 
+from companion.bounded import BoundError, read_json
 from companion.mission import Mission, load_mission
 from companion.yamlfile import FileError
+from sitl.yamlio import MAX_BYTES, MAX_DEPTH
 
 NAV_WAYPOINT, NAV_LAND, NAV_TAKEOFF, DO_CHANGE_SPEED = 16, 21, 22, 178
 EARTH_RADIUS_M = 6_371_000.0
@@ -31,12 +32,10 @@ def _ned(lat: float, lon: float, alt: float, home: tuple[float, float, float]) -
 
 def load_plan(path: str | Path) -> Mission:
     p = Path(path)
-    try:
-        doc = json.loads(p.read_text(encoding="utf-8"))
-    except OSError as exc:
-        raise FileError(f"{p}: cannot read: {exc.strerror or exc}") from None
-    except json.JSONDecodeError as exc:
-        raise FileError(f"{p}:{exc.lineno}: not valid JSON: {exc.msg}") from None
+    try:  # bounded as the YAML missions are: size, nesting
+        doc = read_json(p, max_bytes=MAX_BYTES, max_depth=MAX_DEPTH)
+    except BoundError as exc:
+        raise FileError(str(exc)) from None
     mission = doc.get("mission") if isinstance(doc, dict) else None
     if not isinstance(mission, dict) or doc.get("fileType") != "Plan":
         raise FileError(f"{p}: not a QGroundControl plan (fileType Plan with a mission)")

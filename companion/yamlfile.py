@@ -1,4 +1,5 @@
-"""Reading YAML files so that an error can name the file, the line and the key path."""
+"""Reading YAML files so that an error can name the file, the line and the key path (the
+reading itself, bounded, is sitl.yamlio.load_bounded: one implementation for both sides)."""
 
 from __future__ import annotations
 
@@ -9,6 +10,8 @@ from typing import Any, TypeVar
 import yaml
 from pydantic import BaseModel, ValidationError
 
+from sitl.yamlio import load_bounded
+
 M = TypeVar("M", bound=BaseModel)
 
 
@@ -17,18 +20,9 @@ class FileError(ValueError):
 
 
 def read_yaml(path: str | Path) -> tuple[Any, yaml.Node | None]:
-    """The parsed document and its node tree (for line lookups); syntax errors name the line."""
-    p = Path(path)
-    try:
-        text = p.read_text(encoding="utf-8")
-    except OSError as exc:
-        raise FileError(f"{p}: cannot read: {exc.strerror or exc}") from None
-    try:
-        return yaml.safe_load(text), yaml.compose(text, Loader=yaml.SafeLoader)
-    except yaml.YAMLError as exc:
-        mark = getattr(exc, "problem_mark", None)
-        where = f"{mark.line + 1}" if mark is not None else "?"
-        raise FileError(f"{p}:{where}: invalid YAML: {getattr(exc, 'problem', exc)}") from None
+    """The parsed document and its node tree (for line lookups), read within the bounds of
+    sitl.yamlio (size, nesting, aliases); every error names the file, and the line if known."""
+    return load_bounded(Path(path), FileError)
 
 
 def line_of(root: yaml.Node | None, keys: Sequence[str | int]) -> int | None:

@@ -1,4 +1,11 @@
-"""YAML loading with errors that name the file, the line and the key."""
+"""YAML loading with errors that name the file, the line and the key, within stated bounds.
+
+Every YAML file either side reads comes through `load_bounded`: at most MAX_BYTES read (a
+larger file is refused by its size, before it is parsed), UTF-8 or an error naming the byte,
+nesting at most MAX_DEPTH deep, at most MAX_ALIASES aliases and MAX_NODES nodes once every
+alias is expanded (an alias bomb is refused from its composed graph, never expanded; a recursive
+alias is refused too), and every error, of whatever kind, naming the file.
+"""
 
 from __future__ import annotations
 
@@ -10,6 +17,10 @@ from typing import Any
 
 import yaml
 
+MAX_BYTES = 2 * 1024 * 1024  # the largest shipped YAML file is 15 kB
+MAX_DEPTH = 32  # nesting levels (mappings and sequences), aliases expanded; shipped: 7
+MAX_ALIASES = 256  # alias nodes in one document; shipped files have none
+MAX_NODES = 200_000  # nodes once every alias is expanded
 
 class ParamsError(ValueError):
     """A parameter, scenario or fault description is wrong; the message says where."""
@@ -57,23 +68,122 @@ def _walk(node: yaml.Node, prefix: tuple[str | int, ...], out: dict[tuple[str | 
 
 
 def load_located(path: str | Path) -> Located:
-    """Parse a YAML file; a syntax error becomes a ParamsError with its line."""
+    """Parse a YAML file within the bounds above; any error is a ParamsError naming the file."""
     p = Path(path)
-    try:
-        text = p.read_text(encoding="utf-8")
-    except OSError as exc:
-        raise ParamsError(f"{p}: cannot read: {exc.strerror or exc}") from exc
-    try:
-        node = yaml.compose(text, Loader=yaml.SafeLoader)
-        data = yaml.safe_load(text)
-    except yaml.YAMLError as exc:
-        mark = getattr(exc, "problem_mark", None)
-        line = f"{mark.line + 1}" if mark is not None else "?"
-        raise ParamsError(f"{p}:{line}: invalid YAML: {getattr(exc, 'problem', exc)}") from exc
+    data, node = load_bounded(p, ParamsError)
     lines: dict[tuple[str | int, ...], int] = {}
     if node is not None:
         _walk(node, (), lines)
     return Located(p, data, lines)
+
+
+def load_bounded(path: Path, error: type[ValueError]) -> tuple[Any, yaml.Node | None]:
+    """The document and its node tree (one parse), or `error("FILE[:LINE]: why")`."""
+    try:
+        with path.open("rb") as f:
+            raw = f.read(MAX_BYTES + 1)
+    except OSError as exc:
+        raise error(f"{path}: cannot read: {exc.strerror or exc}") from None
+    if len(raw) > MAX_BYTES:
+        raise error(f"{path}: larger than {MAX_BYTES // 1024} KiB: refused unread")
+    try:
+        text = raw.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        line = raw.count(b"\n", 0, exc.start) + 1
+        raise error(f"{path}:{line}: not UTF-8 (byte {exc.start}: {raw[exc.start]:#04x})") from None
+    loader = _BoundedLoader(text)
+    try:
+        node = loader.get_single_node()
+        if node is not None:
+            _check_expansion(node)
+        return loader.construct_document(node) if node is not None else None, node
+    except _Bound as exc:
+        raise error(f"{path}:{exc.line}: {exc}") from None
+    except yaml.YAMLError as exc:
+        mark = getattr(exc, "problem_mark", None)
+        line = f"{mark.line + 1}" if mark is not None else "?"
+        raise error(f"{path}:{line}: invalid YAML: {getattr(exc, 'problem', None) or exc}") from None
+    except Exception as exc:  # e.g. a timestamp such as 2024-13-45: ValueError from datetime
+        raise error(f"{path}: invalid YAML: {type(exc).__name__}: {exc}") from None
+    finally:
+        loader.dispose()
+
+
+class _Bound(ValueError):
+    def __init__(self, line: int, text: str) -> None:
+        super().__init__(text)
+        self.line = line
+
+
+class _BoundedLoader(yaml.SafeLoader):
+    """SafeLoader whose composer counts aliases and nesting as it goes: the composer recurses
+    once per level, so a deep document is refused at MAX_DEPTH, before Python's own limit."""
+
+    def __init__(self, text: str) -> None:
+        super().__init__(text)
+        self.aliases = 0
+        self.depth = 0
+
+    def compose_node(self, parent: yaml.Node | None, index: object) -> yaml.Node | None:
+        if self.check_event(yaml.AliasEvent):
+            self.aliases += 1
+            if self.aliases > MAX_ALIASES:
+                line = self.peek_event().start_mark.line + 1
+                raise _Bound(line, f"more than {MAX_ALIASES} aliases: refused")
+            return super().compose_node(parent, index)  # type: ignore[no-any-return]
+        self.depth += 1
+        if self.depth > MAX_DEPTH:
+            line = self.peek_event().start_mark.line + 1
+            raise _Bound(line, f"nested deeper than {MAX_DEPTH} levels: refused")
+        try:
+            return super().compose_node(parent, index)  # type: ignore[no-any-return]
+        finally:
+            self.depth -= 1
+
+
+def _check_expansion(root: yaml.Node) -> None:
+    """The size and depth the document would have with every alias expanded, computed on the
+    composed graph (each node once, no recursion): over MAX_NODES or MAX_DEPTH is refused, and
+    so is an alias inside its own anchor (a cycle)."""
+    size: dict[int, int] = {}
+    height: dict[int, int] = {}
+    on_path: set[int] = set()
+    stack: list[tuple[yaml.Node, bool]] = [(root, False)]
+    while stack:
+        node, children_done = stack.pop()
+        key = id(node)
+        kids = _children(node)
+        if children_done:
+            on_path.discard(key)
+            size[key] = 1 + sum(size[id(c)] for c in kids)
+            height[key] = 1 + max((height[id(c)] for c in kids), default=0)
+            if size[key] > MAX_NODES:
+                raise _Bound(node.start_mark.line + 1,
+                             f"more than {MAX_NODES} nodes once aliases are expanded: refused")
+            if height[key] > MAX_DEPTH:
+                raise _Bound(node.start_mark.line + 1,
+                             f"nested deeper than {MAX_DEPTH} levels once aliases are expanded: "
+                             "refused")
+            continue
+        if key in size:
+            continue
+        if key in on_path:
+            raise _Bound(node.start_mark.line + 1, "an alias refers to its own anchor: refused")
+        on_path.add(key)
+        stack.append((node, True))
+        for c in kids:
+            if id(c) in on_path:
+                raise _Bound(c.start_mark.line + 1, "an alias refers to its own anchor: refused")
+            if id(c) not in size:
+                stack.append((c, False))
+
+
+def _children(node: yaml.Node) -> list[yaml.Node]:
+    if isinstance(node, yaml.MappingNode):
+        return [n for pair in node.value for n in pair]
+    if isinstance(node, yaml.SequenceNode):
+        return list(node.value)
+    return []
 
 
 def quantities(doc: Located, expected_units: Mapping[str, str]) -> dict[str, float]:

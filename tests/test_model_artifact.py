@@ -72,7 +72,7 @@ def _drop(a: dict[str, np.ndarray]) -> None:
     (_edit_json("adaptation", {"mode": "magic", "alpha": 0.1, "steps": 1, "lambda": 1}),
      "unknown adaptation mode"),
     (_edit_json("adaptation", {"mode": "gradient", "alpha": -1, "steps": 1, "lambda": 1}),
-     "alpha must be a positive"),
+     "alpha must be a number in"),
     (_edit_weights(_nan), "W1 holds NaN"),
     (_edit_weights(_shape), "W0 has shape"),
     (_edit_weights(_drop), "y_std missing"),

@@ -22,6 +22,7 @@ from typing import Any, cast
 import numpy as np
 import numpy.typing as npt
 
+from companion.bounded import BoundError, check_zip, read_json
 from companion.learning.features import FeatureSet, flight_samples
 from companion.learning.tasks import Task, listed_tasks, random_tasks
 from companion.learning.training_sets import FlightPlan, TrajectorySet
@@ -32,6 +33,12 @@ from sitl.yamlio import ParamsError, load_located
 Array = npt.NDArray[np.float64]
 FORMAT = "meta-tracking-dataset"
 VERSION = 1
+# A dataset may come from elsewhere: data.npz is refused from its zip directory if it would
+# inflate past MAX_DATA_BYTES (a generated one is tens of MB) or a member over 16 MiB by more
+# than MAX_DATA_RATIO (float samples deflate 1.1-3-fold); meta.json is bounded like any JSON.
+MAX_DATA_BYTES = 1024 * 1024 * 1024
+MAX_DATA_RATIO = 200.0
+MAX_META_BYTES, MAX_META_DEPTH = 16 * 1024 * 1024, 32
 PER_SAMPLE = ("t", "p", "v", "q", "w", "sp", "sp_v", "ref_p", "ref_v", "ref_a")
 WIDTH = {"t": 0, "p": 3, "v": 3, "q": 4, "w": 3, "sp": 3, "sp_v": 3, "ref_p": 3, "ref_v": 3,
          "ref_a": 3}
@@ -130,10 +137,12 @@ def load_dataset(directory: str | Path) -> Dataset:
         if not (d / name).is_file():
             raise DatasetError(f"{d}: missing {name} (not a dataset directory?)")
     try:
-        meta = json.loads((d / "meta.json").read_text())
-    except json.JSONDecodeError as exc:
-        raise DatasetError(f"{d / 'meta.json'}: not valid JSON: {exc}") from None
-    if meta.get("format") != FORMAT or meta.get("version") != VERSION:
+        meta = read_json(d / "meta.json", max_bytes=MAX_META_BYTES, max_depth=MAX_META_DEPTH)
+        check_zip(d / "data.npz", max_total_bytes=MAX_DATA_BYTES, max_ratio=MAX_DATA_RATIO,
+                  max_members=4 * len(PER_SAMPLE), ratio_from_bytes=16 << 20)
+    except BoundError as exc:
+        raise DatasetError(str(exc)) from None
+    if not isinstance(meta, dict) or meta.get("format") != FORMAT or meta.get("version") != VERSION:
         raise DatasetError(f"{d / 'meta.json'}: not a {FORMAT} version {VERSION} file")
     try:
         with np.load(d / "data.npz", allow_pickle=False) as z:

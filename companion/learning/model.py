@@ -4,6 +4,13 @@ Layout of a model directory (`params/models/NAME/`):
   model.json   format, version, feature set, layer sizes, activation, adaptation, dt,
                training provenance (dataset, tasks and faults, FC profile, metrics, seed)
   weights.npz  W0, b0, W1, b1, ..., x_mean, x_std, y_mean, y_std (float64)
+
+An artifact comes from outside (a download, a colleague): everything in it is bounded before
+it is used. model.json at most MAX_META_BYTES and MAX_META_DEPTH deep; at most MAX_LAYERS
+layers of at most MAX_WIDTH units; weights.npz refused from its zip directory, before anything
+is inflated, if its members would inflate past MAX_WEIGHTS_BYTES (a zip bomb) or by more than
+MAX_RATIO; adaptation settings within the ranges of `Adaptation` (an absurd `steps`
+would stall every relearn).
 """
 
 from __future__ import annotations
@@ -17,6 +24,7 @@ from typing import Any, cast
 import numpy as np
 import numpy.typing as npt
 
+from companion.bounded import BoundError, check_zip, read_json
 from companion.learning.features import FeatureSet, feature_set
 from companion.learning.network import ACTIVATIONS, Network
 
@@ -24,6 +32,15 @@ Array = npt.NDArray[np.float64]
 FORMAT = "meta-tracking-model"
 VERSION = 1
 ADAPTATIONS = ("gradient", "closed_form")
+MAX_META_BYTES = 8 * 1024 * 1024  # shipped: 125 kB (the training provenance)
+MAX_META_DEPTH = 32
+MAX_LAYERS = 16  # layer sizes, inputs and outputs included; shipped: 4
+MAX_WIDTH = 4096  # units per layer; shipped: 40
+MAX_WEIGHTS_BYTES = 64 * 1024 * 1024  # inflated, all members; shipped: 24 kB
+MAX_RATIO = 50.0  # inflation of a weights member over 1 MiB: np.savez stores (ratio 1)
+MAX_STEPS = 1000  # gradient adaptation steps per relearn; shipped: 10
+ALPHA_RANGE = (0.0, 1.0)  # SGD step size, standardized units: (lo, hi]
+LAMBDA_RANGE = (0.0, 1e9)  # ridge regularization: (lo, hi]
 
 
 class ModelError(ValueError):
@@ -36,6 +53,28 @@ class Adaptation:
     alpha: float = 0.01  # step size, standardized units
     steps: int = 10
     ridge_lambda: float = 1.0
+
+    def __post_init__(self) -> None:
+        """The ranges every adaptation is held to, wherever it comes from (an artifact, a
+        variant, training): outside them a relearn could stall the loop or diverge."""
+        if self.mode not in ADAPTATIONS:
+            raise ValueError(f"unknown adaptation mode {self.mode!r} (known: "
+                             f"{', '.join(ADAPTATIONS)})")
+        if not _number(self.alpha) or not ALPHA_RANGE[0] < self.alpha <= ALPHA_RANGE[1]:
+            raise ValueError(f"adaptation alpha must be a number in ({ALPHA_RANGE[0]:g}, "
+                             f"{ALPHA_RANGE[1]:g}], got {self.alpha!r}")
+        if (isinstance(self.steps, bool) or not isinstance(self.steps, int)
+                or not 0 <= self.steps <= MAX_STEPS):
+            raise ValueError(f"adaptation steps must be a whole number in [0, {MAX_STEPS}], "
+                             f"got {self.steps!r}")
+        if not _number(self.ridge_lambda) or not (
+                LAMBDA_RANGE[0] < self.ridge_lambda <= LAMBDA_RANGE[1]):
+            raise ValueError(f"adaptation lambda must be a number in ({LAMBDA_RANGE[0]:g}, "
+                             f"{LAMBDA_RANGE[1]:g}], got {self.ridge_lambda!r}")
+
+
+def _number(x: object) -> bool:
+    return isinstance(x, int | float) and not isinstance(x, bool) and math.isfinite(x)
 
 
 @dataclass(frozen=True)
@@ -118,9 +157,9 @@ def load_model(directory: str | Path, *, feature_set_name: str | None = None,
         if not p.is_file():
             raise ModelError(f"{d}: missing {p.name} (not a model directory?)")
     try:
-        meta = json.loads(meta_path.read_text())
-    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
-        raise ModelError(f"{meta_path}: not valid JSON: {exc}") from None
+        meta = read_json(meta_path, max_bytes=MAX_META_BYTES, max_depth=MAX_META_DEPTH)
+    except BoundError as exc:
+        raise ModelError(str(exc)) from None
     if not isinstance(meta, dict) or meta.get("format") != FORMAT:
         raise ModelError(f"{meta_path}: not a {FORMAT} file")
     if meta.get("version") != VERSION:
@@ -139,16 +178,23 @@ def load_model(directory: str | Path, *, feature_set_name: str | None = None,
     if activation not in ACTIVATIONS:
         raise ModelError(f"{meta_path}: unknown activation {activation!r}")
     layers = meta.get("layers")
-    if (not isinstance(layers, list) or len(layers) < 2 or layers[0] != fs.n_in
-            or layers[-1] != fs.n_out or not all(isinstance(n, int) and n > 0 for n in layers)):
-        raise ModelError(f"{meta_path}: layers {layers!r} do not fit {fs.n_in} inputs and "
-                         f"{fs.n_out} outputs")
+    if (not isinstance(layers, list) or not 2 <= len(layers) <= MAX_LAYERS
+            or layers[0] != fs.n_in or layers[-1] != fs.n_out
+            or not all(isinstance(n, int) and 0 < n <= MAX_WIDTH for n in layers)):
+        raise ModelError(f"{meta_path}: layers {str(layers)[:80]} do not fit {fs.n_in} inputs "
+                         f"and {fs.n_out} outputs in at most {MAX_LAYERS} layers of at most "
+                         f"{MAX_WIDTH} units")
     model_dt = meta.get("dt")
     if not isinstance(model_dt, int | float) or not 0 < model_dt < 1:
         raise ModelError(f"{meta_path}: dt {model_dt!r} is not a setpoint period in seconds")
     if dt is not None and abs(model_dt - dt) > 1e-9:
         raise ModelError(f"{d}: trained at a {model_dt} s setpoint period, asked to fly at {dt} s")
     adaptation = _adaptation(meta.get("adaptation"), meta_path)
+    try:
+        check_zip(weights_path, max_total_bytes=MAX_WEIGHTS_BYTES, max_ratio=MAX_RATIO,
+                  max_members=2 * MAX_LAYERS + 4)
+    except BoundError as exc:
+        raise ModelError(str(exc)) from None
     try:
         with np.load(weights_path, allow_pickle=False) as z:
             arrays = {k: np.asarray(z[k], dtype=np.float64) for k in z.files}
@@ -184,14 +230,8 @@ def load_model(directory: str | Path, *, feature_set_name: str | None = None,
 def _adaptation(raw: object, where: Path) -> Adaptation:
     if not isinstance(raw, dict):
         raise ModelError(f"{where}: adaptation must be an object")
-    mode = raw.get("mode")
-    if mode not in ADAPTATIONS:
-        raise ModelError(f"{where}: unknown adaptation mode {mode!r} (known: {', '.join(ADAPTATIONS)})")
-    alpha, steps, lam = raw.get("alpha"), raw.get("steps"), raw.get("lambda")
-    if not isinstance(alpha, int | float) or not math.isfinite(alpha) or alpha <= 0:
-        raise ModelError(f"{where}: adaptation alpha must be a positive number, got {alpha!r}")
-    if not isinstance(steps, int) or steps < 0:
-        raise ModelError(f"{where}: adaptation steps must be a whole number >= 0, got {steps!r}")
-    if not isinstance(lam, int | float) or not math.isfinite(lam) or lam <= 0:
-        raise ModelError(f"{where}: adaptation lambda must be a positive number, got {lam!r}")
-    return Adaptation(str(mode), float(alpha), steps, float(lam))
+    try:
+        a = Adaptation(raw.get("mode"), raw.get("alpha"), raw.get("steps"), raw.get("lambda"))  # type: ignore[arg-type]
+    except ValueError as exc:
+        raise ModelError(f"{where}: {exc}") from None
+    return replace(a, alpha=float(a.alpha), ridge_lambda=float(a.ridge_lambda))
