@@ -264,7 +264,9 @@ def _sweep(args: argparse.Namespace) -> int:
         return 2
     print(format_summary(r.stats, f"Sweep {r.plan.name}: {len(r.rows)} runs", r.pairs))
     print(f"companion: {r.flown} chunks flown in {r.seconds:.1f} s ({r.runs_per_s:.1f} runs/s), "
-          f"{r.resumed} resumed; wrote {r.table}, {r.out / 'summary.md'}")
+          f"{r.resumed} resumed" + (f", {len(r.reflown)} damaged and flown again "
+                                    f"({', '.join(r.reflown)})" if r.reflown else "")
+          + f"; wrote {r.table}, {r.out / 'summary.md'}")
     return 0
 
 

@@ -228,3 +228,45 @@ def test_an_unreachable_ray_cluster_is_a_clear_error(tmp_path: Path) -> None:
                   "--ray", f"127.0.0.1:{port}", "--no-plots")
     assert res.returncode == 2
     assert f"cannot reach the Ray cluster at 127.0.0.1:{port}" in res.stderr
+
+
+SMALL = """\
+name: small
+seed: 5
+variants: [baseline]
+fc: [pd]
+draws: 4
+batch: 1
+families:
+  bias:
+    missions: [missions/line-0.5.yaml]
+    correct_z: false
+    faults:
+      - {kind: attitude_bias, roll_rad: {uniform: [-0.19, -0.12]}}
+"""
+
+
+def test_a_damaged_chunk_is_named_and_flown_again_on_resume(tmp_path: Path) -> None:
+    grid, out = grid_file(tmp_path, SMALL), tmp_path / "out"
+    first = sweep(grid, out, workers=1, fmt="csv", plots=False, progress=None)
+    chunks = sorted((out / "chunks").glob("*.csv"))
+    assert len(chunks) == 4
+    original = [p.read_text() for p in chunks]
+    empty, cut, narrow, foreign = chunks
+    empty.write_text("")
+    cut.write_text(original[1][:len(original[1]) - 40])  # the last row cut off mid-line
+    narrow.write_text("\n".join(",".join(line.split(",")[:-1])  # a column dropped
+                                for line in original[2].splitlines()) + "\n")
+    foreign.write_text(original[0])  # another chunk's rows under this one's name
+    said: list[str] = []
+    again = sweep(grid, out, workers=1, fmt="csv", plots=False, progress=said.append)
+    assert set(again.reflown) == {p.stem for p in chunks}
+    assert again.flown == 4
+    log = "\n".join(said)
+    assert f"{empty}: empty: flying it again" in log
+    assert f"{cut}: unreadable (ValueError: line 2: not {len(columns(first.plan)[0])} fields)" in log
+    assert f"{narrow}: columns differ" in log
+    assert f"{foreign}: rows of another chunk" in log
+    assert comparable(again.rows) == comparable(first.rows)
+    third = sweep(grid, out, workers=1, fmt="csv", plots=False, progress=None)
+    assert third.flown == 0 and third.reflown == ()  # the re-flown chunks are trusted now

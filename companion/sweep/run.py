@@ -55,6 +55,7 @@ class SweepResult:
     flown: int  # chunks flown by this call
     runs_flown: int  # their runs
     seconds: float  # wall time of the flying
+    reflown: tuple[str, ...] = ()  # chunks found in DIR but empty or damaged, flown again
 
     @property
     def runs_per_s(self) -> float:
@@ -105,7 +106,15 @@ def sweep(grid: str | Path, out: str | Path, *, workers: int | None = None,
     ext = suffix(fmt)
     names, types = columns(plan)
     chunk_dir = out_dir / "chunks"
-    todo = [c for c in plan.chunks if not (chunk_dir / f"{c.id}{ext}").exists()]
+    todo, bad = [], []
+    for c in plan.chunks:
+        path = chunk_dir / f"{c.id}{ext}"
+        why = chunk_problem(path, c, names, types) if path.exists() else "missing"
+        if why != "missing" and why is not None:
+            bad.append(c.id)
+            say(f"chunk {path}: {why}: flying it again")
+        if why is not None:
+            todo.append(c)
     resumed = len(plan.chunks) - len(todo)
     n_workers = max(1, workers or os.cpu_count() or 1)
     engine = "Ray" if ray_address else (f"{n_workers} processes" if n_workers > 1 else "1 process")
@@ -130,7 +139,28 @@ def sweep(grid: str | Path, out: str | Path, *, workers: int | None = None,
     if plots:
         plot_distributions(rows, out_dir / "plots")
     return SweepResult(plan, out_dir, table, rows, stats, pairs, resumed, done, runs_flown,
-                       seconds)
+                       seconds, tuple(bad))
+
+
+def chunk_problem(path: Path, chunk: Chunk, names: list[str], types: dict[str, type]) -> str | None:
+    """Why a chunk file found on resume cannot be trusted (None: it can). A chunk is written
+    atomically, but a disk that filled, a copy cut short or a hand edit can still leave one
+    empty, truncated or from elsewhere: it must hold this chunk's runs, with these columns."""
+    try:
+        rows = read_rows(path, types)
+    except Exception as exc:  # whatever a damaged CSV or Parquet file raises: fly it again
+        return f"unreadable ({type(exc).__name__}: {str(exc).removeprefix(f'{path}: ')[:120]})"
+    if not rows:
+        return "empty"
+    got = list(rows[0])
+    if got != names:
+        missing, extra = sorted(set(names) - set(got)), sorted(set(got) - set(names))
+        return f"columns differ (missing {missing[:3]}, unexpected {extra[:3]})"
+    if len(rows) != chunk.runs:
+        return f"{len(rows)} rows, {chunk.runs} expected"
+    if any(r["chunk"] != chunk.id for r in rows):
+        return "rows of another chunk"
+    return None
 
 
 Results = Iterator[tuple[Chunk, list[Row]]]

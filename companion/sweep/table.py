@@ -63,7 +63,14 @@ def read_rows(path: Path, types: dict[str, type]) -> list[Row]:
         rows: list[Row] = pq.read_table(path).to_pylist()
         return rows
     with path.open(newline="") as f:
-        return [{k: _parse(types[k], v) for k, v in r.items()} for r in csv.DictReader(f)]
+        reader = csv.DictReader(f)
+        out = []
+        for r in reader:  # a short or long line (a file cut off, a bad edit) is refused
+            if None in r or None in r.values():
+                raise ValueError(f"{path}: line {reader.line_num}: not "
+                                 f"{len(reader.fieldnames or [])} fields")
+            out.append({k: _parse(types[k], v) for k, v in r.items()})
+        return out
 
 
 def _parse(kind: type, text: str) -> Any:
