@@ -7,8 +7,12 @@ import logging
 import sys
 from collections.abc import Sequence
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from companion.yamlfile import FileError
+
+if TYPE_CHECKING:
+    from companion.ground.mqtt import MqttConfig
 
 log = logging.getLogger("companion")
 
@@ -108,14 +112,17 @@ def build_parser() -> argparse.ArgumentParser:
                    help="fly without correction if the model cannot be loaded")
     f.add_argument("--json", type=Path, help="write the flight's figures here (JSON)")
     f.add_argument("--mqtt", metavar="HOST[:PORT]", help="publish state and events to this broker")
-    f.add_argument("--mqtt-prefix", default="meta-tracking", help="topic prefix")
     f.add_argument("--mqtt-commands", action="store_true",
                    help="obey hold, land and abort on {prefix}/v1/{vehicle}/cmd")
-    f.add_argument("--mqtt-user", help="broker user name")
-    f.add_argument("--mqtt-password-env", metavar="VAR",
-                   help="environment variable holding the broker password")
-    f.add_argument("--mqtt-tls", action="store_true", help="TLS to the broker")
-    f.add_argument("--mqtt-ca", help="CA certificate file for TLS")
+    _mqtt_arguments(f)
+
+    co = sub.add_parser("command", help="send a ground command (hold, land, abort) to a vehicle "
+                        "flying with --mqtt-commands, and print its answer")
+    co.add_argument("name", choices=["hold", "land", "abort"])
+    co.add_argument("--mqtt", metavar="HOST[:PORT]", required=True, help="the broker")
+    co.add_argument("--vehicle", required=True, help="the vehicle's name (its --vehicle)")
+    co.add_argument("--wait", type=float, default=5.0, help="seconds to wait for the answer")
+    _mqtt_arguments(co)
 
     fl = sub.add_parser("fleet", help="N SITL+companion pairs on this machine flying a mission "
                         "at once, in real time", description="Start N `sitl run --instance k` "
@@ -318,21 +325,7 @@ def _fly(args: argparse.Namespace) -> int:
     from companion.plan import load_any
 
     mission = load_any(args.mission)  # an invalid mission is refused before anything connects
-    mqtt = None
-    if args.mqtt:
-        import os
-
-        from companion.ground.mqtt import MqttConfig
-
-        host, _, port = args.mqtt.partition(":")
-        if port and not port.isdigit():
-            raise ValueError(f"--mqtt {args.mqtt}: the port must be a number")
-        password = os.environ.get(args.mqtt_password_env) if args.mqtt_password_env else None
-        if args.mqtt_password_env and password is None:
-            raise ValueError(f"--mqtt-password-env: {args.mqtt_password_env} is not set")
-        mqtt = MqttConfig(host=host, port=int(port or 1883), prefix=args.mqtt_prefix,
-                          vehicle_id=args.vehicle, username=args.mqtt_user, password=password,
-                          tls=args.mqtt_tls, ca_file=args.mqtt_ca, commands=args.mqtt_commands)
+    mqtt = _mqtt_config(args, commands=args.mqtt_commands) if args.mqtt else None
     cfg = FlightConfig(url=args.url, mission=mission, method=args.method, model=args.model,
                        fc_profile=args.fc_profile, log_dir=args.log, vehicle=args.vehicle,
                        fault=args.fault, time_scale=args.time_scale,
@@ -355,10 +348,56 @@ def _fly(args: argparse.Namespace) -> int:
 
         args.json.parent.mkdir(parents=True, exist_ok=True)
         args.json.write_text(json.dumps(dataclasses.asdict(r), default=str, indent=1) + "\n")
+    if r.steps == 0:
+        print(f"companion: {mission.name}: ended by {r.ended_by} before the mission; no flight log")
+        return 0
     print(f"companion: {mission.name} with {r.method}: average deviation {r.avg_dev_cm:.2f} cm, "
           f"max {r.max_dev_cm:.2f} cm, tracking error {r.track_err_cm:.2f} cm, {r.relearns} "
           f"relearns, setpoint period jitter p99 {r.period_jitter_ms_p99:.2f} ms; log {r.log}")
     return 0
+
+
+def _mqtt_arguments(p: argparse.ArgumentParser) -> None:
+    """The broker and command-signing options `fly` and `command` share."""
+    p.add_argument("--mqtt-prefix", default="meta-tracking", help="topic prefix")
+    p.add_argument("--mqtt-user", help="broker user name")
+    p.add_argument("--mqtt-password-env", metavar="VAR",
+                   help="environment variable holding the broker password")
+    p.add_argument("--mqtt-tls", action="store_true", help="TLS to the broker")
+    p.add_argument("--mqtt-ca", help="CA certificate file for TLS")
+    key = p.add_mutually_exclusive_group()
+    key.add_argument("--mqtt-key-file", metavar="FILE",
+                     help="shared HMAC-SHA256 key for commands (only signed ones are obeyed)")
+    key.add_argument("--mqtt-key-env", metavar="VAR",
+                     help="environment variable holding the shared command key")
+
+
+def _mqtt_config(args: argparse.Namespace, commands: bool) -> MqttConfig:
+    import os
+
+    from companion.ground.commands import read_key
+    from companion.ground.mqtt import MqttConfig
+
+    host, _, port = args.mqtt.partition(":")
+    if port and not port.isdigit():
+        raise ValueError(f"--mqtt {args.mqtt}: the port must be a number")
+    password = os.environ.get(args.mqtt_password_env) if args.mqtt_password_env else None
+    if args.mqtt_password_env and password is None:
+        raise ValueError(f"--mqtt-password-env: {args.mqtt_password_env} is not set")
+    return MqttConfig(host=host, port=int(port or 1883), prefix=args.mqtt_prefix,
+                      vehicle_id=args.vehicle, username=args.mqtt_user, password=password,
+                      tls=args.mqtt_tls, ca_file=args.mqtt_ca, commands=commands,
+                      key=read_key(args.mqtt_key_file, args.mqtt_key_env))
+
+
+def _command(args: argparse.Namespace) -> int:
+    import asyncio
+
+    from companion.ground.publish import send_command
+
+    answer = asyncio.run(send_command(_mqtt_config(args, commands=False), args.name, args.wait))
+    print(f"companion: {args.name} to {args.vehicle} (seq {answer.seq}): {answer.text}")
+    return 0 if answer.accepted else 1
 
 
 def _fleet(args: argparse.Namespace) -> int:
@@ -405,7 +444,7 @@ def main(argv: Sequence[str] | None = None) -> int:
                         format="%(asctime)s %(levelname)s %(name)s: %(message)s")
     handlers = {"dataset": _dataset, "train": _train, "predict-report": _report, "models": _models,
                 "eval": _eval, "sweep": _sweep, "tune": _tune, "mission": _mission, "fly": _fly,
-                "fleet": _fleet, "demo": _demo, "report": _flight_report}
+                "fleet": _fleet, "command": _command, "demo": _demo, "report": _flight_report}
     try:
         return handlers[args.command](args)
     except ModuleNotFoundError as exc:

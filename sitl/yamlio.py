@@ -97,19 +97,19 @@ def load_bounded(path: Path, error: type[ValueError]) -> tuple[Any, yaml.Node | 
         if node is not None:
             _check_expansion(node)
         return loader.construct_document(node) if node is not None else None, node
-    except _Bound as exc:
+    except _BoundError as exc:
         raise error(f"{path}:{exc.line}: {exc}") from None
     except yaml.YAMLError as exc:
         mark = getattr(exc, "problem_mark", None)
-        line = f"{mark.line + 1}" if mark is not None else "?"
-        raise error(f"{path}:{line}: invalid YAML: {getattr(exc, 'problem', None) or exc}") from None
+        at = f"{mark.line + 1}" if mark is not None else "?"
+        raise error(f"{path}:{at}: invalid YAML: {getattr(exc, 'problem', None) or exc}") from None
     except Exception as exc:  # e.g. a timestamp such as 2024-13-45: ValueError from datetime
         raise error(f"{path}: invalid YAML: {type(exc).__name__}: {exc}") from None
     finally:
         loader.dispose()
 
 
-class _Bound(ValueError):
+class _BoundError(ValueError):
     def __init__(self, line: int, text: str) -> None:
         super().__init__(text)
         self.line = line
@@ -124,21 +124,23 @@ class _BoundedLoader(yaml.SafeLoader):
         self.aliases = 0
         self.depth = 0
 
-    def compose_node(self, parent: yaml.Node | None, index: object) -> yaml.Node | None:
+    def compose_node(self, parent: yaml.Node | None, index: int) -> yaml.Node | None:
         if self.check_event(yaml.AliasEvent):
             self.aliases += 1
             if self.aliases > MAX_ALIASES:
-                line = self.peek_event().start_mark.line + 1
-                raise _Bound(line, f"more than {MAX_ALIASES} aliases: refused")
-            return super().compose_node(parent, index)  # type: ignore[no-any-return]
+                raise _BoundError(self._line(), f"more than {MAX_ALIASES} aliases: refused")
+            return super().compose_node(parent, index)
         self.depth += 1
         if self.depth > MAX_DEPTH:
-            line = self.peek_event().start_mark.line + 1
-            raise _Bound(line, f"nested deeper than {MAX_DEPTH} levels: refused")
+            raise _BoundError(self._line(), f"nested deeper than {MAX_DEPTH} levels: refused")
         try:
-            return super().compose_node(parent, index)  # type: ignore[no-any-return]
+            return super().compose_node(parent, index)
         finally:
             self.depth -= 1
+
+    def _line(self) -> int:
+        event = self.peek_event()  # type: ignore[no-untyped-call]
+        return int(event.start_mark.line) + 1
 
 
 def _check_expansion(root: yaml.Node) -> None:
@@ -158,22 +160,22 @@ def _check_expansion(root: yaml.Node) -> None:
             size[key] = 1 + sum(size[id(c)] for c in kids)
             height[key] = 1 + max((height[id(c)] for c in kids), default=0)
             if size[key] > MAX_NODES:
-                raise _Bound(node.start_mark.line + 1,
+                raise _BoundError(node.start_mark.line + 1,
                              f"more than {MAX_NODES} nodes once aliases are expanded: refused")
             if height[key] > MAX_DEPTH:
-                raise _Bound(node.start_mark.line + 1,
+                raise _BoundError(node.start_mark.line + 1,
                              f"nested deeper than {MAX_DEPTH} levels once aliases are expanded: "
                              "refused")
             continue
         if key in size:
             continue
         if key in on_path:
-            raise _Bound(node.start_mark.line + 1, "an alias refers to its own anchor: refused")
+            raise _BoundError(node.start_mark.line + 1, "an alias refers to its own anchor: refused")
         on_path.add(key)
         stack.append((node, True))
         for c in kids:
             if id(c) in on_path:
-                raise _Bound(c.start_mark.line + 1, "an alias refers to its own anchor: refused")
+                raise _BoundError(c.start_mark.line + 1, "an alias refers to its own anchor: refused")
             if id(c) not in size:
                 stack.append((c, False))
 

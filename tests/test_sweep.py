@@ -269,4 +269,5 @@ def test_a_damaged_chunk_is_named_and_flown_again_on_resume(tmp_path: Path) -> N
     assert f"{foreign}: rows of another chunk" in log
     assert comparable(again.rows) == comparable(first.rows)
     third = sweep(grid, out, workers=1, fmt="csv", plots=False, progress=None)
-    assert third.flown == 0 and third.reflown == ()  # the re-flown chunks are trusted now
+    assert third.flown == 0  # the re-flown chunks are trusted now
+    assert third.reflown == ()

@@ -20,10 +20,11 @@ import multiprocessing
 import os
 import threading
 import time
-from collections.abc import Callable
+from collections.abc import Awaitable, Callable
 from concurrent.futures import Executor, Future, ProcessPoolExecutor, ThreadPoolExecutor
 from dataclasses import dataclass, replace
 from pathlib import Path
+from typing import TypeVar
 
 import numpy as np
 import numpy.typing as npt
@@ -40,6 +41,7 @@ from companion.tracker import Command, Relearned, Tracker, relearn
 from companion.trajectory import through
 
 Array = npt.NDArray[np.float64]
+T = TypeVar("T")
 log = logging.getLogger("companion.fly")
 METHODS = {"none": "none", "paper": "paper", "best": "best"}
 TRANSFER_SPEED_M_S = 0.5  # to the mission's start, uncorrected
@@ -168,6 +170,35 @@ async def fly(cfg: FlightConfig, progress: Callable[[str], None] | None = None) 
             await asyncio.gather(ground_task, return_exceptions=True)
 
 
+async def _obeying(ground: GroundLink | None, phase: Awaitable[T]) -> T:
+    """Run a phase before the mission (take-off, offboard start, transfer, settle) so that a
+    ground command accepted meanwhile interrupts it at once, as it interrupts the mission."""
+    if ground is None:
+        return await phase
+    step = asyncio.ensure_future(phase)
+    command = asyncio.ensure_future(ground.next_command())
+    await asyncio.wait([step, command], return_when=asyncio.FIRST_COMPLETED)
+    if command.done():
+        step.cancel()
+        await asyncio.gather(step, return_exceptions=True)
+        raise GroundCommand(command.result())
+    command.cancel()
+    return step.result()
+
+
+async def _ended_before_mission(fc: FCLink, command: str, stage: Callable[[str, str], None],
+                                path: Path, method: str) -> FlightResult:
+    """A ground command during take-off or the transfer: obeyed there (no flight log yet)."""
+    if command == "abort":
+        await fc.hold()
+        raise FlightError("aborted by a ground command before the mission: holding")
+    stage("end", f"ground command {command} before the mission; end action {command}")
+    await (fc.land() if command == "land" else fc.hold())
+    stage("ended", f"{command} complete")
+    nan = math.nan
+    return FlightResult(path, nan, nan, nan, 0, 0, nan, method, ended_by=f"ground: {command}")
+
+
 def relearn_process() -> ProcessPoolExecutor:
     """Relearning in its own process: k-means and the adaptation would otherwise take the GIL
     from the control loop for milliseconds at a time (setpoint jitter p99 4.8 ms at 50 Hz with
@@ -197,18 +228,24 @@ async def _fly(cfg: FlightConfig, tracker: Tracker, method_name: str,
     start = traj.position(0.0)
     path = cfg.log_dir / log_name(cfg.vehicle, mission.name, method_name, cfg.fault)
     async with FCLink(cfg.url, connect_timeout_s=30.0) as fc:
+        early = ground.take_command() if ground is not None else None
+        if early is not None:  # accepted while connecting: refused here, before anything flies
+            raise FlightError(f"ground command {early!r} before take-off: not taking off")
         stage("connected", f"connected to {cfg.url}; arming and taking off to "
               f"{mission.takeoff_altitude_m} m")
-        await fc.arm_and_take_off(mission.takeoff_altitude_m)
-        here = fc.cells.position.copy()
-        await fc.start_offboard(here, np.zeros(3))
-        distance = float(np.linalg.norm(start - here))
-        if distance > 0.05:
-            stage("offboard", f"offboard; transfer {distance:.1f} m to the mission start")
-            leg = through(np.array([here, start]), speeds=TRANSFER_SPEED_M_S)
-            await _stream(fc, leg.duration, dt, cfg.time_scale,
-                          lambda t: (leg.position(t), leg.sample(t)[1]))
-        await _settle(fc, start, dt, cfg.time_scale)
+        try:  # a ground command ends take-off, the offboard start and the transfer at once
+            await _obeying(ground, fc.arm_and_take_off(mission.takeoff_altitude_m))
+            here = fc.cells.position.copy()
+            await _obeying(ground, fc.start_offboard(here, np.zeros(3)))
+            distance = float(np.linalg.norm(start - here))
+            if distance > 0.05:
+                stage("offboard", f"offboard; transfer {distance:.1f} m to the mission start")
+                leg = through(np.array([here, start]), speeds=TRANSFER_SPEED_M_S)
+                await _obeying(ground, _stream(fc, leg.duration, dt, cfg.time_scale,
+                                               lambda t: (leg.position(t), leg.sample(t)[1])))
+            await _obeying(ground, _settle(fc, start, dt, cfg.time_scale))
+        except GroundCommand as cmd:
+            return await _ended_before_mission(fc, str(cmd), stage, path, method_name)
         stage("mission", f"flying {mission.name} ({traj.duration:.1f} s) with method "
               f"{method_name}")
         flightlog = FlightLog(path, {"vehicle": cfg.vehicle, "mission": mission.name,
@@ -305,7 +342,7 @@ async def _mission(fc: FCLink, tracker: Tracker, flightlog: FlightLog, cfg: Flig
         if ground is None:
             await finished.wait()
             return
-        getter = asyncio.ensure_future(ground.commands.get())
+        getter = asyncio.ensure_future(ground.next_command())
         ended = asyncio.ensure_future(finished.wait())
         await asyncio.wait([getter, ended], return_when=asyncio.FIRST_COMPLETED)
         ended.cancel()

@@ -4,8 +4,15 @@ Topics, under `{prefix}/v1/{vehicle_id}/`:
   telemetry  fixed rate, QoS 0: pose, setpoint, prediction, deviation
   status     retained, QoS 1: online / offline (the last will, if the link dies)
   events     QoS 1: flight stages, relearns, invalidations, fallbacks, failsafes
-  cmd        in: hold, land, abort; obeyed only when commands are enabled, else refused
+  cmd        in: hold, land, abort; subscribed only when commands are enabled; a command must
+             be fresh, in sequence and bounded (and signed, with a key): companion.ground.commands
 Payloads are JSON objects in SI units with `t` (Unix time, s) and `seq` (per topic kind).
+
+The flight reads commands from one cell, at any phase: `take_command()` (the latest accepted
+command, or None; taking it clears it) and `next_command()` (waits for one). Commands accepted
+before the flight looks are not lost, and a later one replaces an earlier one not yet taken.
+The listener never ends on a bad message: each is checked in a try, and should the listener
+itself fail it is logged and started again on the same connection.
 
 A broker that is down or flapping never touches the flight: `publish` only puts into a bounded
 queue (the oldest message is dropped when it is full, and counted), and one background task
@@ -25,8 +32,10 @@ from typing import Any
 
 import aiomqtt
 
+from companion.ground.commands import CommandCheck, CommandPolicy, Refused, load_policy
+
 log = logging.getLogger("companion.ground")
-COMMANDS = ("hold", "land", "abort")
+MAX_QUEUED_COMMANDS = 64  # incoming messages aiomqtt holds for the listener (a flood is dropped)
 KINDS = {"telemetry": (0, False), "status": (1, True), "events": (1, False)}  # QoS, retain
 
 
@@ -41,12 +50,20 @@ class MqttConfig:
     tls: bool = False
     ca_file: str | None = None
     telemetry_hz: float = 5.0
-    commands: bool = False  # obey hold/land/abort from {prefix}/v1/{id}/cmd
+    commands: bool = False  # subscribe to {prefix}/v1/{id}/cmd and obey hold/land/abort there
+    key: bytes | None = None  # shared HMAC-SHA256 key: only commands signed with it are obeyed
+    policy: CommandPolicy = field(default_factory=load_policy)  # params/ground.yaml
     queue_size: int = 1000
     backoff_max_s: float = 8.0
 
     def topic(self, kind: str) -> str:
         return f"{self.prefix}/v1/{self.vehicle_id}/{kind}"
+
+
+def tls_params(cfg: MqttConfig) -> aiomqtt.TLSParameters | None:
+    if not cfg.tls:
+        return None
+    return aiomqtt.TLSParameters(ca_certs=cfg.ca_file, cert_reqs=ssl.CERT_REQUIRED)
 
 
 @dataclass
@@ -55,12 +72,30 @@ class GroundLink:
     dropped: int = 0  # messages lost to a full queue while the broker was away
     sent: int = 0
     connects: int = 0
-    commands: asyncio.Queue[str] = field(default_factory=asyncio.Queue)
+    listener_restarts: int = 0  # the command listener failed and was started again
     _queue: asyncio.Queue[tuple[str, bytes]] = field(init=False)
     _seq: dict[str, int] = field(default_factory=dict)
+    _check: CommandCheck = field(init=False)
+    _command: str | None = None  # the latest accepted command not yet taken by the flight
+    _wanted: asyncio.Event = field(default_factory=asyncio.Event)
 
     def __post_init__(self) -> None:
         self._queue = asyncio.Queue(maxsize=self.cfg.queue_size)
+        self._check = CommandCheck(self.cfg.vehicle_id, self.cfg.policy, self.cfg.key)
+
+    def take_command(self) -> str | None:
+        """The latest accepted command not yet taken (and clear it), or None. Never waits."""
+        command, self._command = self._command, None
+        self._wanted.clear()
+        return command
+
+    async def next_command(self) -> str:
+        """Wait for an accepted command and take it."""
+        while True:
+            await self._wanted.wait()
+            command = self.take_command()
+            if command is not None:
+                return command
 
     def publish(self, kind: str, body: dict[str, Any]) -> None:
         """Queue a message; never waits, never raises (a full queue drops its oldest)."""
@@ -95,56 +130,82 @@ class GroundLink:
             await asyncio.sleep(delay)
             delay = min(delay * 2, self.cfg.backoff_max_s)
 
-    def _tls(self) -> aiomqtt.TLSParameters | None:
-        if not self.cfg.tls:
-            return None
-        return aiomqtt.TLSParameters(ca_certs=self.cfg.ca_file, cert_reqs=ssl.CERT_REQUIRED)
-
     async def _session(self) -> None:
         c = self.cfg
         will = aiomqtt.Will(c.topic("status"), json.dumps({"state": "offline"}).encode(), 1, True)
         async with aiomqtt.Client(c.host, c.port, username=c.username, password=c.password,
-                                  tls_params=self._tls(), will=will, keepalive=5,
-                                  identifier=f"companion-{c.vehicle_id}") as client:
+                                  tls_params=tls_params(c), will=will, keepalive=5,
+                                  identifier=f"companion-{c.vehicle_id}",
+                                  max_queued_incoming_messages=MAX_QUEUED_COMMANDS) as client:
             self.connects += 1
             await client.publish(c.topic("status"), json.dumps(
                 {"t": time.time(), "state": "online"}).encode(), qos=1, retain=True)
-            await client.subscribe(c.topic("cmd"), qos=1)
-            listener = asyncio.create_task(self._listen(client))
+            tasks = [asyncio.create_task(self._drain(client), name="mqtt-publish")]
+            if c.commands:  # without commands the topic is not even subscribed
+                await client.subscribe(c.topic("cmd"), qos=1)
+                tasks.append(asyncio.create_task(self._listen(client), name="mqtt-commands"))
             try:
-                while True:
-                    kind, payload = await self._queue.get()
-                    qos, retain = KINDS.get(kind, (0, False))
-                    try:
-                        await client.publish(c.topic(kind), payload, qos=qos, retain=retain)
-                    except Exception:
-                        self._requeue(kind, payload)  # not lost with the connection
-                        raise
-                    self.sent += 1
+                done, _ = await asyncio.wait(tasks, return_when=asyncio.FIRST_COMPLETED)
+                for task in done:
+                    task.result()  # the connection's error: reconnect
+                raise aiomqtt.MqttError("the broker ended the message stream")
             finally:
-                listener.cancel()
-                await asyncio.gather(listener, return_exceptions=True)
+                for task in tasks:
+                    task.cancel()
+                await asyncio.gather(*tasks, return_exceptions=True)
+
+    async def _drain(self, client: aiomqtt.Client) -> None:
+        c = self.cfg
+        while True:
+            kind, payload = await self._queue.get()
+            qos, retain = KINDS.get(kind, (0, False))
+            try:
+                await client.publish(c.topic(kind), payload, qos=qos, retain=retain)
+            except Exception:
+                self._requeue(kind, payload)  # not lost with the connection
+                raise
+            self.sent += 1
 
     def _requeue(self, kind: str, payload: bytes) -> None:
         with contextlib.suppress(asyncio.QueueFull):
             self._queue.put_nowait((kind, payload))
 
     async def _listen(self, client: aiomqtt.Client) -> None:
-        async for message in client.messages:
-            raw = message.payload
-            text = raw.decode(errors="replace") if isinstance(raw, bytes | bytearray) else str(raw)
+        """Every message on cmd, checked; a failure of the listener itself (never expected: the
+        check is in a try) is logged and the listener started again. Returns when the
+        connection's message stream ends; raises MqttError when the connection fails."""
+        while True:
             try:
-                doc = json.loads(text)
-                name = doc.get("command") if isinstance(doc, dict) else doc
-            except json.JSONDecodeError:
-                name = text.strip()
-            if name not in COMMANDS:
-                self.event("command_refused", command=str(name)[:40], reason="unknown command")
-            elif not self.cfg.commands:
-                self.event("command_refused", command=name, reason="commands are disabled")
-            else:
-                self.event("command_accepted", command=name)
-                self.commands.put_nowait(str(name))
+                async for message in client.messages:
+                    self._on_command(message)
+                return
+            except (aiomqtt.MqttError, asyncio.CancelledError):
+                raise
+            except Exception:
+                self.listener_restarts += 1
+                log.exception("ground command listener failed; starting it again")
+                self.event("command_refused", reason="the command listener failed; restarted")
+                await asyncio.sleep(0.1)  # a failure that repeats does not spin
+
+    def _on_command(self, message: aiomqtt.Message) -> None:
+        raw = message.payload
+        payload = bytes(raw) if isinstance(raw, bytes | bytearray) else str(raw).encode()
+        try:
+            if message.retain:  # an old command left on the broker: never obeyed
+                raise Refused("a retained message (published before this companion listened)")
+            command, seq = self._check.check(payload, time.time())
+        except Refused as exc:
+            log.warning("ground command refused: %s", exc)
+            self.event("command_refused", reason=str(exc)[:300])
+            return
+        except Exception as exc:  # anything else, a RecursionError included: refused, logged
+            log.exception("ground command could not be checked")
+            self.event("command_refused", reason=f"could not be checked: {type(exc).__name__}")
+            return
+        log.info("ground command accepted: %s (seq %d)", command, seq)
+        self.event("command_accepted", command=command, seq=seq)
+        self._command = command
+        self._wanted.set()
 
     async def close(self, timeout_s: float = 2.0) -> None:
         """Say offline (retained) if the broker is there; give up after timeout_s."""
