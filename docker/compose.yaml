@@ -4,6 +4,10 @@ name: meta-tracking
 services:
   mosquitto:
     image: localhost/meta-tracking-mosquitto:latest
+    # example passwords for this self-contained scenario: set the two variables for anything
+    # else (the ACL lets `compose` write only its own topics, `ground` command any vehicle)
+    environment:
+      MQTT_USERS: "compose=${MQTT_COMPANION_PASSWORD:-compose-example} ground=${MQTT_GROUND_PASSWORD:-ground-example}"
   sitl:
     image: localhost/meta-tracking-sitl:latest
     command: ["run", "--speed", "2", "--fc", "px4", "--scenario", "params/scenarios/f1star.yaml",
@@ -14,4 +18,7 @@ services:
     # udpout: the companion writes first and the SITL answers whoever writes (as PX4 does)
     command: ["fly", "missions/paper-slalom.yaml", "--url", "udpout://sitl:14580",
               "--time-scale", "2", "--method", "best", "--mqtt", "mosquitto:1883",
-              "--vehicle", "compose", "--fault", "F1star", "--log", "/tmp/logs"]
+              "--vehicle", "compose", "--mqtt-user", "compose", "--mqtt-password-env",
+              "MQTT_PASSWORD", "--fault", "F1star", "--log", "/tmp/logs"]
+    environment:
+      MQTT_PASSWORD: "${MQTT_COMPANION_PASSWORD:-compose-example}"

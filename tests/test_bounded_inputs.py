@@ -29,7 +29,7 @@ SHIPPED = ROOT / "params" / "models" / "paper-table1-px4"
 # The billion laughs: nine levels of nine aliases, 9**9 = 387 million strings once expanded
 # (the composed graph is 90 nodes).
 BOMB = "".join(
-    [f'l0: &l0 ["lol", "lol", "lol", "lol", "lol", "lol", "lol", "lol", "lol"]\n']
+    ['l0: &l0 ["lol", "lol", "lol", "lol", "lol", "lol", "lol", "lol", "lol"]\n']
     + [f"l{i}: &l{i} [{', '.join([f'*l{i - 1}'] * 9)}]\n" for i in range(1, 9)])
 
 
@@ -194,7 +194,7 @@ def test_absurd_adaptation_steps_are_refused_before_take_off(tmp_path: Path, ste
         load_model(d)
     mission = load_mission(ROOT / "missions" / "paper-slalom.yaml")
     cfg = FlightConfig(url="udpin://0.0.0.0:14599", mission=mission, method="paper", model=d)
-    with pytest.raises(FlightError, match="refusing to take off: .*adaptation steps"):
+    with pytest.raises(FlightError, match=r"refusing to take off: .*adaptation steps"):
         prepare(cfg)
 
 

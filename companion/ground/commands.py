@@ -150,8 +150,8 @@ class CommandCheck:
         if not hmac.compare_digest(expected, mac.lower()):
             raise Refused("wrong signature")
         try:
-            inner = loads(text.encode("utf-8"), "signed command", max_bytes=self.policy.max_payload_bytes,
-                          max_depth=self.policy.max_depth)
+            inner = loads(text.encode("utf-8"), "signed command",
+                          max_bytes=self.policy.max_payload_bytes, max_depth=self.policy.max_depth)
         except BoundError as exc:
             raise Refused(str(exc)) from None
         if not isinstance(inner, dict):
@@ -159,9 +159,12 @@ class CommandCheck:
         return inner
 
     def _fields(self, doc: dict[str, Any], now: float) -> tuple[str, int]:
-        command, t, seq, vehicle = doc.get("command"), doc.get("t"), doc.get("seq"), doc.get("vehicle")
+        command, t, seq = doc.get("command"), doc.get("t"), doc.get("seq")
+        vehicle = doc.get("vehicle")
         if command not in COMMANDS:
             raise Refused(f"unknown command {str(command)[:40]!r} ({', '.join(COMMANDS)})")
+        if not isinstance(vehicle, str):
+            raise Refused("no vehicle (the name of the vehicle it is for)")
         if vehicle != self.vehicle:
             raise Refused(f"for vehicle {str(vehicle)[:40]!r}, this is {self.vehicle!r}")
         if isinstance(t, bool) or not isinstance(t, int | float) or not math.isfinite(t):
