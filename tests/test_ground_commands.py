@@ -26,7 +26,6 @@ from companion.flight.fly import FlightConfig, fly
 from companion.ground.commands import CommandCheck, CommandPolicy, Refused, encode, signature
 from companion.ground.mqtt import GroundLink, MqttConfig
 from companion.mission import load_mission
-from sitl.mavlink.modes import FlightMode
 from tests.broker import Broker, free_port, listening, mosquitto, mosquitto_exe
 from tests.mavclient import MavClient
 from tests.support import sitl_process
@@ -355,14 +354,22 @@ async def _listening_as(port: int, topic: str,
 
 
 # ------------------------------------------------------------------------------ real flights
-def land_mode(sitl_gcs_port: int) -> bool:
-    gcs = MavClient(sitl_gcs_port)
+def landed_and_disarmed(gcs_port: int) -> bool:
+    """What Land ends in, as the SITL's GCS link reports it: on the ground and disarmed (the
+    SITL, as PX4, disarms COM_DISARM_LAND after touching down, then leaves Land for Hold)."""
+    from pymavlink.dialects.v20 import common as mav  # noqa: PLC0415
+
+    gcs = MavClient(gcs_port)
     try:
         gcs.heartbeat()
-        hb = gcs.recv("HEARTBEAT", 5.0, every=gcs.heartbeat)
+        gcs.recv("HEARTBEAT", 15.0, every=gcs.heartbeat,
+                 cond=lambda m: not m.base_mode & mav.MAV_MODE_FLAG_SAFETY_ARMED)
+        ext = gcs.recv("EXTENDED_SYS_STATE", 5.0, every=gcs.heartbeat)
+    except TimeoutError:  # still armed
+        return False
     finally:
         gcs.close()
-    return bool(hb.custom_mode == FlightMode.AUTO_LAND.custom_mode)
+    return bool(ext.landed_state == mav.MAV_LANDED_STATE_ON_GROUND)
 
 
 @pytest.mark.mavlink
@@ -398,7 +405,7 @@ def test_a_flight_obeys_a_valid_land_after_hostile_payloads(tmp_path: Path) -> N
 
         got = asyncio.run(hostile())
         out, err = proc.communicate(timeout=120)
-        in_land = land_mode(sitl.gcs_port)
+        on_ground = landed_and_disarmed(sitl.gcs_port)
     assert proc.returncode == 0, err
     assert [a["event"] for a in got] == ["command_refused"] * 4 + ["command_accepted",
                                                                     "command_refused"]
@@ -408,7 +415,17 @@ def test_a_flight_obeys_a_valid_land_after_hostile_payloads(tmp_path: Path) -> N
     assert "for vehicle 'uav49'" in got[3]["reason"]
     assert got[5]["reason"].startswith("replayed")
     assert "mission done (ground: land); end action land" in out
-    assert in_land
+    assert "land complete" in out
+    assert on_ground
+
+
+def climbing(gcs_port: int, above_m: float) -> None:
+    """Until the SITL's GCS link reports the vehicle above `above_m` (blocking)."""
+    gcs = MavClient(gcs_port)
+    try:
+        gcs.recv("LOCAL_POSITION_NED", 60.0, cond=lambda m: -m.z > above_m, every=gcs.heartbeat)
+    finally:
+        gcs.close()
 
 
 @pytest.mark.mavlink
@@ -416,24 +433,28 @@ async def test_a_land_during_take_off_is_obeyed_there(tmp_path: Path) -> None:
     """Commands act in every phase: a land accepted while the vehicle climbs lands it at once,
     not at the mission's start."""
     mission = load_mission(ROOT / "missions" / "paper-slalom.yaml")
+    loop = asyncio.get_running_loop()
     with mosquitto(tmp_path) as broker, sitl_process(speed=SPEED, instance=51) as sitl:
         mqtt = MqttConfig("127.0.0.1", broker.port, vehicle_id="uav51", commands=True)
-        sent: list[asyncio.Task[None]] = []
 
-        def progress(line: str) -> None:
-            if line.startswith("connected"):  # arming and taking off now
-                sent.append(asyncio.ensure_future(publish(broker.port, cmd_topic("uav51"),
-                                                          command("land", "uav51"))))
+        async def land_when_climbing() -> None:
+            await loop.run_in_executor(None, climbing, sitl.gcs_port, 0.3)
+            await publish(broker.port, cmd_topic("uav51"), command("land", "uav51"))
 
         async with listening(broker.port, "meta-tracking/v1/uav51/events") as seen:
             cfg = FlightConfig(url=sitl.mavsdk_url, mission=mission, method="none",
                                log_dir=tmp_path, time_scale=SPEED, mqtt=mqtt)
-            result = await fly(cfg, progress=progress)
-            await asyncio.gather(*sent)
-        in_land = land_mode(sitl.gcs_port)
+            sender = asyncio.create_task(land_when_climbing())
+            result = await fly(cfg)
+            await sender
+        on_ground = await loop.run_in_executor(None, landed_and_disarmed, sitl.gcs_port)
+    assert mission.takeoff_altitude_m > 0.6  # so that 0.3 m is mid-climb
     assert result.ended_by == "ground: land"
     assert result.steps == 0  # no mission flown
     stages = [b.get("stage") for _, _, b in seen if b.get("event") == "stage"]
     assert "mission" not in stages
-    assert any("before the mission" in b.get("text", "") for _, _, b in seen)
-    assert in_land
+    assert "offboard" not in stages  # not even the transfer: it landed from the climb
+    texts = [b.get("text") for _, _, b in seen]
+    assert "ground command land before the mission; end action land" in texts
+    assert "land complete" in texts
+    assert on_ground

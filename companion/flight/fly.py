@@ -32,7 +32,7 @@ import numpy.typing as npt
 from companion.config import load_tracker_config, method_for
 from companion.evaluation.metrics import path_deviation, tracking_error
 from companion.flight.flightlog import FlightLog, log_name
-from companion.flight.link import FCLink
+from companion.flight.link import FCLink, LinkError
 from companion.ground.mqtt import GroundLink, MqttConfig
 from companion.learning.model import Model, ModelError, load_model
 from companion.learning.pruning import prune
@@ -188,15 +188,24 @@ async def _obeying(ground: GroundLink | None, phase: Awaitable[T]) -> T:
 
 async def _ended_before_mission(fc: FCLink, command: str, stage: Callable[[str, str], None],
                                 path: Path, method: str) -> FlightResult:
-    """A ground command during take-off or the transfer: obeyed there (no flight log yet)."""
-    if command == "abort":
-        await fc.hold()
-        raise FlightError("aborted by a ground command before the mission: holding")
-    stage("end", f"ground command {command} before the mission; end action {command}")
-    await (fc.land() if command == "land" else fc.hold())
-    stage("ended", f"{command} complete")
+    """A ground command during take-off or the transfer: obeyed there (no flight log yet).
+    PX4 denies Land and Hold only to a disarmed vehicle: denied and not in the air, the
+    vehicle never left the ground, and does not now."""
     nan = math.nan
-    return FlightResult(path, nan, nan, nan, 0, 0, nan, method, ended_by=f"ground: {command}")
+    result = FlightResult(path, nan, nan, nan, 0, 0, nan, method, ended_by=f"ground: {command}")
+    action = "land" if command == "land" else "hold"  # abort: hold, and exit non-zero
+    stage("end", f"ground command {command} before the mission; end action {action}")
+    try:
+        await (fc.land() if action == "land" else fc.hold())
+    except LinkError:
+        if fc.cells.in_air:
+            raise
+        stage("ended", "still on the ground: not taking off")
+    else:
+        stage("ended", f"{action} complete")
+    if command == "abort":
+        raise FlightError("aborted by a ground command before the mission")
+    return result
 
 
 def relearn_process() -> ProcessPoolExecutor:
