@@ -17,8 +17,8 @@ from typing import Any
 
 import yaml
 
-MAX_BYTES = 2 * 1024 * 1024  # the largest shipped YAML file is 15 kB
-MAX_DEPTH = 32  # nesting levels (mappings and sequences), aliases expanded; shipped: 7
+MAX_BYTES = 2 * 1024 * 1024  # the largest shipped YAML file is 6 kB (params/mavlink.yaml)
+MAX_DEPTH = 32  # nesting levels, the leaves counted, aliases expanded; shipped: 8 at most
 MAX_ALIASES = 256  # alias nodes in one document; shipped files have none
 MAX_NODES = 200_000  # nodes once every alias is expanded
 

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import asyncio
-import json
 import time
 from pathlib import Path
 from typing import Any
@@ -12,6 +11,7 @@ import aiomqtt
 import pytest
 
 from companion.flight.fly import FlightConfig, fly
+from companion.ground.commands import encode
 from companion.ground.mqtt import GroundLink, MqttConfig
 from companion.mission import load_mission
 from tests.broker import listening, mosquitto
@@ -24,7 +24,8 @@ SPEED = 3.0
 
 async def send_command(port: int, vehicle: str, command: str) -> None:
     async with aiomqtt.Client("127.0.0.1", port, identifier="test-commander") as c:
-        await c.publish(f"meta-tracking/v1/{vehicle}/cmd", json.dumps({"command": command}), qos=1)
+        await c.publish(f"meta-tracking/v1/{vehicle}/cmd",
+                        encode(command, vehicle, time.time(), time.time_ns() // 1000), qos=1)
 
 
 async def mission_started(seen: list[tuple[float, str, Any]], timeout_s: float = 60.0) -> None:
@@ -89,8 +90,8 @@ async def test_a_land_command_is_obeyed_only_when_commands_are_enabled(tmp_path:
                 results[enabled] = (await flight, list(kinds(seen, "events")))
     refused, events_refused = results[False]
     assert refused.ended_by == "mission"  # the whole mission was flown
-    assert any(e["event"] == "command_refused" and e["reason"] == "commands are disabled"
-               for e in events_refused)
+    # without --mqtt-commands the cmd topic is not subscribed: the land was never even read
+    assert not any(e["event"].startswith("command_") for e in events_refused)
     obeyed, events_obeyed = results[True]
     assert obeyed.ended_by == "ground: land"
     assert obeyed.steps < refused.steps / 2  # it landed early
