@@ -64,7 +64,7 @@ def test_mission_check_and_sitl_run_refuse_the_alias_bomb_in_little_memory(
     assert "aliases are expanded: refused" in err
     code, err, peak_sitl = peak_rss_mb([sys.executable, "-m", "sitl", "run", "--scenario",
                                         str(bomb), "--instance", "59"], tmp_path)
-    assert code != 0
+    assert code == 2, err
     assert f"{bomb}:" in err
     assert "aliases are expanded: refused" in err
     # the whole interpreter with numpy and pydantic is ~100-150 MB; the bomb once took 5.7 GB

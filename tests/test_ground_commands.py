@@ -47,9 +47,9 @@ def command(name: str, vehicle: str, *, seq: int | None = None, age_s: float = 0
 
 
 async def publish(port: int, topic: str, payload: bytes, *, retain: bool = False,
-                  **login: Any) -> None:
+                  username: str | None = None, password: str | None = None) -> None:
     async with aiomqtt.Client("127.0.0.1", port, identifier=f"test-pub-{time.time_ns()}",
-                              **login) as c:
+                              username=username, password=password) as c:
         await c.publish(topic, payload, qos=1, retain=retain)
 
 
@@ -299,13 +299,13 @@ async def test_the_compose_broker_config_keeps_each_vehicle_to_its_own_topics(
                           password="wrong")
         cfg = MqttConfig("127.0.0.1", port, vehicle_id="uav57", username="uav57",
                          password="pw-uav57", commands=True)
-        login = {"username": "ground", "password": "pw-ground"}
-        async with _listening_as(port, "meta-tracking/v1/#", login) as seen, \
+        async with _listening_as(port, "meta-tracking/v1/#", "ground", "pw-ground") as seen, \
                 ground_link(cfg) as ground:
             # another vehicle cannot command uav57 (the broker drops it), the ground can
             await publish(port, cmd_topic("uav57"), command("abort", "uav57"), username="uav58",
                           password="pw-uav58")
-            await publish(port, cmd_topic("uav57"), command("land", "uav57"), **login)
+            await publish(port, cmd_topic("uav57"), command("land", "uav57"), username="ground",
+                          password="pw-ground")
             assert await asyncio.wait_for(ground.next_command(), 10) == "land"
             got = await wait_answers(seen, 1)
             assert [a["event"] for a in got] == ["command_accepted"]
@@ -331,13 +331,13 @@ def _listens(port: int) -> bool:
 
 
 @asynccontextmanager
-async def _listening_as(port: int, topic: str,
-                        login: dict[str, str]) -> AsyncIterator[list[tuple[float, str, Any]]]:
+async def _listening_as(port: int, topic: str, username: str,
+                        password: str) -> AsyncIterator[list[tuple[float, str, Any]]]:
     seen: list[tuple[float, str, Any]] = []
 
     async def run() -> None:
         async with aiomqtt.Client("127.0.0.1", port, identifier="test-ground-station",
-                                  **login) as c:
+                                  username=username, password=password) as c:
             await c.subscribe(topic, qos=1)
             async for m in c.messages:
                 raw = m.payload
