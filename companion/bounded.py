@@ -28,7 +28,7 @@ _STRING = re.compile(rb'"(?:[^"\\]|\\.)*"', re.DOTALL)
 _OPEN, _CLOSE = np.frombuffer(b"[{", np.uint8), np.frombuffer(b"]}", np.uint8)
 
 
-def json_depth(data: bytes) -> int:
+def json_depth(data: bytes | bytearray) -> int:
     """The deepest nesting of arrays and objects in JSON text, brackets inside strings
     ignored (an unterminated string's brackets count: such text is refused either way)."""
     b = np.frombuffer(_STRING.sub(b"", data), np.uint8)
@@ -36,7 +36,7 @@ def json_depth(data: bytes) -> int:
     return int(np.cumsum(steps).max(initial=0))
 
 
-def loads(data: bytes, what: str, *, max_bytes: int, max_depth: int) -> Any:
+def loads(data: bytes | bytearray, what: str, *, max_bytes: int, max_depth: int) -> Any:
     """JSON from bytes, refused (BoundError naming `what`) if over max_bytes, nested deeper
     than max_depth, not UTF-8 or not JSON."""
     if len(data) > max_bytes:

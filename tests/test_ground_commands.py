@@ -53,6 +53,32 @@ async def publish(port: int, topic: str, payload: bytes, *, retain: bool = False
         await c.publish(topic, payload, qos=1, retain=retain)
 
 
+def raw_publish(port: int, topic: str, payload: bytes) -> None:
+    """One QoS 0 PUBLISH over a bare MQTT 3.1.1 connection: paho takes 15 s to write 200 MB,
+    a socket's sendall a fraction of a second, so the payload reaches the broker mid-flight."""
+    def varint(n: int) -> bytes:
+        out = bytearray()
+        while True:
+            n, byte = divmod(n, 128)
+            out.append(byte | (128 if n else 0))
+            if not n:
+                return bytes(out)
+
+    def string(b: bytes) -> bytes:
+        return len(b).to_bytes(2, "big") + b
+
+    import socket  # noqa: PLC0415
+
+    connect = string(b"MQTT") + bytes([4, 0x02, 0, 60]) + string(b"test-raw-%d" % time.time_ns())
+    name = string(topic.encode())
+    with socket.create_connection(("127.0.0.1", port), timeout=30) as s:
+        s.sendall(b"\x10" + varint(len(connect)) + connect)
+        assert s.recv(4)[:1] == b"\x20"  # CONNACK
+        s.sendall(b"\x30" + varint(len(name) + len(payload)) + name)
+        s.sendall(payload)
+        s.sendall(b"\xe0\x00")  # DISCONNECT
+
+
 async def until(cond: Callable[[], bool], what: str, timeout_s: float = 10.0) -> None:
     deadline = time.monotonic() + timeout_s
     while not cond():
@@ -153,20 +179,24 @@ async def test_nested_and_oversized_payloads_are_refused_and_a_later_land_obeyed
                 ground_link(cfg) as ground:
             topic = cmd_topic("uav52")
             await publish(broker.port, topic, b"[" * 2000 + b"]" * 2000)  # 4 kB: json recursed
-            await publish(broker.port, topic, b"{" * 100_000)  # and over the size bound
+            await publish(broker.port, topic, b"{" * 5000)  # over 4096 bytes: refused unread
+            # 8 MB: over the packet size the companion states in its MQTT 5 CONNECT (payload
+            # bound + 1 kB): the broker drops it, the companion never receives it
             await publish(broker.port, topic, b'{"command": "land", "pad": "' + b"x" * 8_000_000
                           + b'"}')
             await publish(broker.port, topic, bytes([0xFF, 0xFE]) * 10)
             await publish(broker.port, topic, command("land", "uav52"))
-            got = await wait_answers(seen, 5)
-            reasons = [a.get("reason", "") for a in got[:4]]
+            got = await wait_answers(seen, 4)
+            reasons = [a.get("reason", "") for a in got[:3]]
             assert "nested 2000 levels deep, over the bound of 4" in reasons[0]
-            assert "100000 bytes, over the 4096-byte bound" in reasons[1]
-            assert "over the 4096-byte bound" in reasons[2]
-            assert "not UTF-8" in reasons[3]
-            assert got[4]["event"] == "command_accepted"
+            assert "5000 bytes, over the 4096-byte bound" in reasons[1]
+            assert "not UTF-8" in reasons[2]
+            assert got[3]["event"] == "command_accepted"
             assert ground.take_command() == "land"
             assert ground.listener_restarts == 0
+            assert ground.mqtt5
+            await asyncio.sleep(0.3)
+            assert len(answers(seen)) == 4  # nothing about the 8 MB one: it never came
 
 
 async def test_replayed_and_stale_commands_are_refused_over_the_broker(tmp_path: Path) -> None:
@@ -376,7 +406,9 @@ def landed_and_disarmed(gcs_port: int) -> bool:
 def test_a_flight_obeys_a_valid_land_after_hostile_payloads(tmp_path: Path) -> None:
     """`companion fly --mqtt-commands` against `sitl run`: nested, oversized, stale and foreign
     payloads mid-mission change nothing; the valid land after them ends the flight in Land
-    (exit code 0), and a replay of that land is refused."""
+    (exit code 0), and a replay of that land is refused. The 200 MB payload of the issue is
+    dropped by the broker (the companion's MQTT 5 maximum packet size): received, it held the
+    companion's loop for 3.1 s (measured), past the watchdog."""
     with mosquitto(tmp_path) as broker, sitl_process(speed=SPEED, instance=50) as sitl:
         proc = subprocess.Popen(
             [sys.executable, "-m", "companion", "fly", str(ROOT / "missions" / "paper-slalom.yaml"),
@@ -393,14 +425,16 @@ def test_a_flight_obeys_a_valid_land_after_hostile_payloads(tmp_path: Path) -> N
             topic = cmd_topic("uav50")
             async with listening(broker.port, "meta-tracking/v1/uav50/events") as seen:
                 await publish(broker.port, topic, b"[" * 2000 + b"]" * 2000)
-                await publish(broker.port, topic, b"[" * 5_000_000)
+                await asyncio.get_running_loop().run_in_executor(
+                    None, raw_publish, broker.port, topic, b"[" * 200_000_000)  # the issue's
+                await publish(broker.port, topic, b"[" * 5000)  # refused by the companion
                 await publish(broker.port, topic, command("abort", "uav50", age_s=60))
                 await publish(broker.port, topic, command("abort", "uav49"))
                 await asyncio.sleep(1.0)  # the mission flies on meanwhile
                 land = command("land", "uav50")
                 await publish(broker.port, topic, land)
                 await publish(broker.port, topic, land)
-                await until(lambda: len(answers(seen)) >= 6, "six answers", 20)
+                await until(lambda: len(answers(seen)) >= 6, "six answers", 30)
                 return answers(seen)
 
         got = asyncio.run(hostile())
@@ -410,7 +444,7 @@ def test_a_flight_obeys_a_valid_land_after_hostile_payloads(tmp_path: Path) -> N
     assert [a["event"] for a in got] == ["command_refused"] * 4 + ["command_accepted",
                                                                     "command_refused"]
     assert "nested 2000 levels deep" in got[0]["reason"]
-    assert "5000000 bytes, over the 4096-byte bound" in got[1]["reason"]
+    assert "5000 bytes, over the 4096-byte bound" in got[1]["reason"]
     assert got[2]["reason"].startswith("stale")
     assert "for vehicle 'uav49'" in got[3]["reason"]
     assert got[5]["reason"].startswith("replayed")

@@ -120,7 +120,7 @@ class CommandCheck:
     key: bytes | None = None
     last_seq: int | None = None
 
-    def check(self, payload: bytes, now: float) -> tuple[str, int]:
+    def check(self, payload: bytes | bytearray, now: float) -> tuple[str, int]:
         """(command, seq) of an acceptable payload, or Refused with the reason. Accepting
         advances last_seq: call it once per message."""
         p = self.policy

@@ -31,11 +31,14 @@ from dataclasses import dataclass, field
 from typing import Any
 
 import aiomqtt
+from paho.mqtt.packettypes import PacketTypes
+from paho.mqtt.properties import Properties
 
 from companion.ground.commands import CommandCheck, CommandPolicy, Refused, load_policy
 
 log = logging.getLogger("companion.ground")
 MAX_QUEUED_COMMANDS = 64  # incoming messages aiomqtt holds for the listener (a flood is dropped)
+PACKET_OVERHEAD = 1024  # bytes of an MQTT PUBLISH beyond its payload: topic, properties, header
 KINDS = {"telemetry": (0, False), "status": (1, True), "events": (1, False)}  # QoS, retain
 
 
@@ -66,6 +69,14 @@ def tls_params(cfg: MqttConfig) -> aiomqtt.TLSParameters | None:
     return aiomqtt.TLSParameters(ca_certs=cfg.ca_file, cert_reqs=ssl.CERT_REQUIRED)
 
 
+def _protocol_failure(exc: Exception) -> bool:
+    """The broker was reached but did not accept the CONNECT: a 3.1.1-only broker refuses an
+    MQTT 5 one ("unsupported protocol version") or never answers it (amqtt: a timeout). A
+    broker that is down (connection refused) is not a reason to change versions."""
+    text = str(exc).lower()
+    return isinstance(exc, aiomqtt.MqttError) and ("protocol" in text or "timed out" in text)
+
+
 @dataclass
 class GroundLink:
     cfg: MqttConfig
@@ -73,6 +84,7 @@ class GroundLink:
     sent: int = 0
     connects: int = 0
     listener_restarts: int = 0  # the command listener failed and was started again
+    mqtt5: bool = True  # MQTT 5 (its packet bound) unless the broker never accepted it
     _queue: asyncio.Queue[tuple[str, bytes]] = field(init=False)
     _seq: dict[str, int] = field(default_factory=dict)
     _check: CommandCheck = field(init=False)
@@ -125,6 +137,8 @@ class GroundLink:
             except asyncio.CancelledError:
                 raise
             except Exception as exc:  # aiomqtt.MqttError and socket errors alike
+                if self.connects == 0 and _protocol_failure(exc):
+                    self.mqtt5 = not self.mqtt5  # never connected yet: try the other version
                 log.info("mqtt %s:%d: %s; retrying in %.1f s", self.cfg.host, self.cfg.port, exc,
                          delay)
             await asyncio.sleep(delay)
@@ -133,11 +147,19 @@ class GroundLink:
     async def _session(self) -> None:
         c = self.cfg
         will = aiomqtt.Will(c.topic("status"), json.dumps({"state": "offline"}).encode(), 1, True)
+        # MQTT 5 lets the client state the largest packet it accepts: the broker then drops a
+        # larger command instead of sending it (200 MB took the loop 3 s just to receive)
+        v5 = self.mqtt5
         async with aiomqtt.Client(c.host, c.port, username=c.username, password=c.password,
                                   tls_params=tls_params(c), will=will, keepalive=5,
                                   identifier=f"companion-{c.vehicle_id}",
-                                  max_queued_incoming_messages=MAX_QUEUED_COMMANDS) as client:
+                                  max_queued_incoming_messages=MAX_QUEUED_COMMANDS,
+                                  protocol=aiomqtt.ProtocolVersion.V5 if v5 else None,
+                                  properties=self._connect_properties() if v5 else None) as client:
             self.connects += 1
+            if not v5 and self.connects == 1:
+                log.warning("mqtt %s:%d: MQTT 3.1.1 only: commands are bounded only once "
+                            "received (set the broker's max_packet_size)", c.host, c.port)
             await client.publish(c.topic("status"), json.dumps(
                 {"t": time.time(), "state": "online"}).encode(), qos=1, retain=True)
             tasks = [asyncio.create_task(self._drain(client), name="mqtt-publish")]
@@ -153,6 +175,11 @@ class GroundLink:
                 for task in tasks:
                     task.cancel()
                 await asyncio.gather(*tasks, return_exceptions=True)
+
+    def _connect_properties(self) -> Properties:
+        p = Properties(PacketTypes.CONNECT)  # type: ignore[no-untyped-call]
+        p.MaximumPacketSize = self.cfg.policy.max_payload_bytes + PACKET_OVERHEAD
+        return p
 
     async def _drain(self, client: aiomqtt.Client) -> None:
         c = self.cfg
@@ -188,8 +215,8 @@ class GroundLink:
                 await asyncio.sleep(0.1)  # a failure that repeats does not spin
 
     def _on_command(self, message: aiomqtt.Message) -> None:
-        raw = message.payload
-        payload = bytes(raw) if isinstance(raw, bytes | bytearray) else str(raw).encode()
+        raw = message.payload  # not copied: the check refuses an oversized one by its length
+        payload = raw if isinstance(raw, bytes | bytearray) else str(raw).encode()
         try:
             if message.retain:  # an old command left on the broker: never obeyed
                 raise Refused("a retained message (published before this companion listened)")
