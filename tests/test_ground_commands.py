@@ -409,10 +409,11 @@ def test_a_flight_obeys_a_valid_land_after_hostile_payloads(tmp_path: Path) -> N
     (exit code 0), and a replay of that land is refused. The 200 MB payload of the issue is
     dropped by the broker (the companion's MQTT 5 maximum packet size): received, it held the
     companion's loop for 3.1 s (measured), past the watchdog."""
-    with mosquitto(tmp_path) as broker, sitl_process(speed=SPEED, instance=50) as sitl:
+    # real time (the mission's 10 s): the sequence below must arrive within it on a busy machine
+    with mosquitto(tmp_path) as broker, sitl_process(speed=1.0, instance=50) as sitl:
         proc = subprocess.Popen(
             [sys.executable, "-m", "companion", "fly", str(ROOT / "missions" / "paper-slalom.yaml"),
-             "--url", sitl.mavsdk_url, "--method", "none", "--time-scale", str(SPEED),
+             "--url", sitl.mavsdk_url, "--method", "none", "--time-scale", "1",
              "--log", str(tmp_path / "logs"), "--vehicle", "uav50", "--mqtt",
              f"127.0.0.1:{broker.port}", "--mqtt-commands"],
             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
@@ -423,17 +424,18 @@ def test_a_flight_obeys_a_valid_land_after_hostile_payloads(tmp_path: Path) -> N
 
         async def hostile() -> list[dict[str, Any]]:
             topic = cmd_topic("uav50")
-            async with listening(broker.port, "meta-tracking/v1/uav50/events") as seen:
-                await publish(broker.port, topic, b"[" * 2000 + b"]" * 2000)
+            async with listening(broker.port, "meta-tracking/v1/uav50/events") as seen, \
+                    aiomqtt.Client("127.0.0.1", broker.port, identifier="test-hostile") as c:
+                await c.publish(topic, b"[" * 2000 + b"]" * 2000, qos=1)
                 await asyncio.get_running_loop().run_in_executor(
                     None, raw_publish, broker.port, topic, b"[" * 200_000_000)  # the issue's
-                await publish(broker.port, topic, b"[" * 5000)  # refused by the companion
-                await publish(broker.port, topic, command("abort", "uav50", age_s=60))
-                await publish(broker.port, topic, command("abort", "uav49"))
-                await asyncio.sleep(1.0)  # the mission flies on meanwhile
+                await c.publish(topic, b"[" * 5000, qos=1)  # refused by the companion
+                await c.publish(topic, command("abort", "uav50", age_s=60), qos=1)
+                await c.publish(topic, command("abort", "uav49"), qos=1)
+                await asyncio.sleep(0.5)  # the mission flies on meanwhile
                 land = command("land", "uav50")
-                await publish(broker.port, topic, land)
-                await publish(broker.port, topic, land)
+                await c.publish(topic, land, qos=1)
+                await c.publish(topic, land, qos=1)
                 await until(lambda: len(answers(seen)) >= 6, "six answers", 30)
                 return answers(seen)
 
