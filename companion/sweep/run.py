@@ -22,6 +22,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from companion.bounded import BoundError, read_json
 from companion.learning.dataset import code_revision
 from companion.sweep.grid import Chunk, Plan, load_plan
 from companion.sweep.summary import (
@@ -71,7 +72,12 @@ def _manifest(plan: Plan, out: Path, fmt: str | None, say: Progress) -> str:
     path = out / "sweep.json"
     code = code_revision()
     if path.exists():
-        m = json.loads(path.read_text())
+        try:
+            m = read_json(path, max_bytes=1 << 20, max_depth=8)
+        except BoundError as exc:
+            raise SweepError(f"{exc}: not a sweep's manifest (give another --out)") from None
+        if not isinstance(m, dict):
+            raise SweepError(f"{path}: not a sweep's manifest (give another --out)")
         if m.get("fingerprint") != plan.fingerprint:
             raise SweepError(f"{out} holds another sweep ({m.get('name')!r}, grid {m.get('grid')}, "
                              "or the same grid since changed): give another --out, or delete it")
