@@ -6,7 +6,6 @@ peak memory of their process measured (os.wait4), since the bombs' harm was memo
 from __future__ import annotations
 
 import json
-import os
 import subprocess
 import sys
 import tracemalloc
@@ -33,15 +32,20 @@ BOMB = "".join(
     + [f"l{i}: &l{i} [{', '.join([f'*l{i - 1}'] * 9)}]\n" for i in range(1, 9)])
 
 
-def peak_rss_mb(args: list[str], tmp: Path) -> tuple[int, str, float]:
+# Run through a small wrapper: a child forked from pytest itself counts pytest's own resident
+# memory at the fork in its peak (422 MB late in a run), the wrapper's child does not.
+_MEASURE = ("import resource, subprocess, sys; r = subprocess.run(sys.argv[1:]); "
+            "print(resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss, file=sys.stderr); "
+            "sys.exit(r.returncode)")
+
+
+def peak_rss_mb(args: list[str]) -> tuple[int, str, float]:
     """Run a command: its exit code, its stderr and its peak resident memory (MB), as the
-    kernel counted it (os.wait4 reaps it with its own resource usage)."""
-    err = tmp / "stderr.txt"
-    with err.open("w") as f:
-        proc = subprocess.Popen(args, stdout=subprocess.DEVNULL, stderr=f, cwd=ROOT)
-        _, status, usage = os.wait4(proc.pid, 0)
-    proc.returncode = os.waitstatus_to_exitcode(status)  # reaped here, not by Popen
-    return proc.returncode, err.read_text(), usage.ru_maxrss / 1024
+    kernel counted it."""
+    r = subprocess.run([sys.executable, "-c", _MEASURE, *args], capture_output=True, text=True,
+                       timeout=120, check=False, cwd=ROOT)
+    *err, peak_kb = r.stderr.rstrip("\n").split("\n")
+    return r.returncode, "\n".join(err), int(peak_kb) / 1024
 
 
 def test_the_alias_bomb_is_refused_by_both_loaders_naming_the_file(tmp_path: Path) -> None:
@@ -58,16 +62,17 @@ def test_mission_check_and_sitl_run_refuse_the_alias_bomb_in_little_memory(
     bomb = tmp_path / "bomb.yaml"
     bomb.write_text(BOMB)
     code, err, peak = peak_rss_mb([sys.executable, "-m", "companion", "mission", "check",
-                                   str(bomb)], tmp_path)
+                                   str(bomb)])
     assert code == 2, err
     assert f"{bomb}:" in err
     assert "aliases are expanded: refused" in err
     code, err, peak_sitl = peak_rss_mb([sys.executable, "-m", "sitl", "run", "--scenario",
-                                        str(bomb), "--instance", "59"], tmp_path)
+                                        str(bomb), "--instance", "59"])
     assert code == 2, err
     assert f"{bomb}:" in err
     assert "aliases are expanded: refused" in err
     # the whole interpreter with numpy and pydantic is ~100-150 MB; the bomb once took 5.7 GB
+    print(f"peak resident memory: mission check {peak:.0f} MB, sitl run {peak_sitl:.0f} MB")
     assert max(peak, peak_sitl) < 400, (peak, peak_sitl)
 
 
