@@ -14,6 +14,8 @@ gains:
     oracle_paper: {kp: 2.0, ki: 0.1, kd: 0.5}   # 4.03 cm on the tuning set (defaults 4.19)
     oracle_best: {kp: 0.5, ki: 0.1, kd: 0.0}   # 0.82 cm on the tuning set (defaults 0.82)
     best: {kp: 0.5, ki: 0.1, kd: 0.0}   # 1.24 cm on the tuning set (defaults 1.24), tuned 2026-12-15
+    no_predictor@mocap: {kp: 1.0, ki: 0.1, kd: 0.5}   # 4.56 cm on the tuning set (defaults 4.56), tuned 2026-12-16
+    no_predictor@vision: {kp: 1.0, ki: 0.1, kd: 0.5}   # 5.05 cm on the tuning set (defaults 5.05), tuned 2026-12-16
   px4:
     paper: {kp: 2.0, ki: 0.1, kd: 0.25}   # 10.81 cm on the tuning set (defaults 11.99), tuned 2026-12-15
     no_predictor: {kp: 3.0, ki: 0.1, kd: 0.5}   # 7.61 cm on the tuning set (defaults 11.13)
@@ -22,3 +24,5 @@ gains:
     oracle_paper: {kp: 3.0, ki: 0.5, kd: 0.5}   # 6.62 cm on the tuning set (defaults 10.38)
     oracle_best: {kp: 0.5, ki: 0.5, kd: 0.0}   # 2.65 cm on the tuning set (defaults 3.07)
     best: {kp: 3.0, ki: 1.0, kd: 0.25}   # 3.13 cm on the tuning set (defaults 4.67)
+    no_predictor@mocap: {kp: 3.0, ki: 0.1, kd: 0.5}   # 7.54 cm on the tuning set (defaults 11.07), tuned 2026-12-16
+    no_predictor@vision: {kp: 3.0, ki: 0.1, kd: 0.5}   # 7.86 cm on the tuning set (defaults 11.30), tuned 2026-12-16
