@@ -13,7 +13,3 @@ models:
   - {name: broad-state-px4,    dataset: params/datasets/broad.yaml, fc: px4, features: state,          mode: closed_form}
   - {name: broad-residual-pd,  dataset: params/datasets/broad.yaml, fc: pd,  features: paper_residual, mode: closed_form}
   - {name: broad-residual-px4, dataset: params/datasets/broad.yaml, fc: px4, features: paper_residual, mode: closed_form}
-  # The same on the broad set recorded through estimate profiles (issue 12: training data as a
-  # vehicle records it)
-  - {name: broad-state-est-pd,  dataset: params/datasets/broad-estimates.yaml, fc: pd,  features: state, mode: closed_form}
-  - {name: broad-state-est-px4, dataset: params/datasets/broad-estimates.yaml, fc: px4, features: state, mode: closed_form}
