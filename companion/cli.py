@@ -92,10 +92,18 @@ def build_parser() -> argparse.ArgumentParser:
     mp.add_argument("--out", type=Path, help="PNG to write (default: next to the mission)")
     mi_sub.add_parser("schema", help="print the mission JSON Schema (for editor completion)")
 
-    f = sub.add_parser("fly", help="fly a mission on a PX4-compatible flight controller")
+    from companion.flight.supervisor import exit_code_table
+
+    f = sub.add_parser("fly", help="fly a mission on a PX4-compatible flight controller",
+                       formatter_class=argparse.RawDescriptionHelpFormatter,
+                       epilog="exit codes (code, kind, safe action commanded, meaning):\n"
+                       + exit_code_table() + "\n\nEvery ending after arming is also published "
+                       "on the ground link as an `ended` event with its kind and reason.")
     f.add_argument("mission", type=Path, help="a mission (YAML or QGroundControl .plan)")
     f.add_argument("--url", default="udpin://0.0.0.0:14540", help="MAVSDK connection URL")
-    f.add_argument("--method", default="best", choices=["none", "paper", "best"])
+    f.add_argument("--method", default="best", choices=["none", "paper", "rule", "best"],
+                   help="none: uncorrected; paper: the method as published; rule: the "
+                   "non-learned rule (no_predictor, tuned gains); best: the product")
     f.add_argument("--model", type=Path, help="model artifact (default: the shipped one)")
     f.add_argument("--fc-profile", default="px4", choices=["px4", "pd"],
                    help="which tuned gains: px4 for PX4 and its SITL, pd for the paper-like one")
@@ -126,7 +134,7 @@ def build_parser() -> argparse.ArgumentParser:
     fl.add_argument("--mission", type=Path, required=True, help="the mission every vehicle flies")
     fl.add_argument("--faults", type=Path, help="per-vehicle faults (vehicles: [{faults: [...]}]; "
                     "cycled); default none")
-    fl.add_argument("--method", default="best", choices=["none", "paper", "best"])
+    fl.add_argument("--method", default="best", choices=["none", "paper", "rule", "best"])
     fl.add_argument("--fc-profile", default="px4", choices=["px4", "pd"])
     fl.add_argument("--first-instance", type=int, default=1, help="instance of vehicle 0 "
                     "(default 1; 10 is skipped: its MAVSDK port is the GCS port 14550)")
@@ -138,7 +146,8 @@ def build_parser() -> argparse.ArgumentParser:
     fl.add_argument("--mqtt-prefix", default="meta-tracking", help="topic prefix")
 
     dm = sub.add_parser("demo", help="the main job: the bundled SITL under F1*, the paper's "
-                        "mission flown uncorrected, with the paper's method and with best")
+                        "mission flown uncorrected, with the paper's method, with the "
+                        "non-learned rule and with best")
     dm.add_argument("--out", type=Path, default=Path("out/demo"))
     dm.add_argument("--speed", type=float, default=3.0, help="SITL speed factor")
 
@@ -312,7 +321,7 @@ def _fly(args: argparse.Namespace) -> int:
     import asyncio
     import signal
 
-    from companion.flight.fly import FlightConfig, FlightResult, fly
+    from companion.flight.fly import FlightConfig, FlightEnded, FlightResult, fly
     from companion.plan import load_any
 
     mission = load_any(args.mission)  # an invalid mission is refused before anything connects
@@ -344,8 +353,11 @@ def _fly(args: argparse.Namespace) -> int:
 
     try:
         r = asyncio.run(flight())
-    except (asyncio.CancelledError, KeyboardInterrupt):
-        print("companion: stopped by a signal mid-flight: commanded Hold", file=sys.stderr)
+    except FlightEnded as exc:  # in a safe state, or under outside control: see the table
+        print(f"companion: {exc}", file=sys.stderr)
+        return exc.exit_code
+    except (asyncio.CancelledError, KeyboardInterrupt):  # before arming: nothing was flying
+        print("companion: stopped by a signal before take-off", file=sys.stderr)
         return 143
     if args.json:
         import dataclasses

@@ -81,6 +81,15 @@ class Method(_Strict):
         return self.law in ("paper", "lookahead")
 
 
+class FlightLimits(_Strict):
+    """What `companion fly` tolerates before it ends the flight in Hold."""
+
+    # m: further than this from the path (the closest point of the mission, or the transfer
+    # leg) ends the flight; above the largest deviation the faults in flight produce (under
+    # 0.3 m) and below what a hijacked or failing vehicle reaches
+    corridor_m: float = Field(default=1.0, ge=0.1, le=20.0)
+
+
 class TrackerConfig(_Strict):
     rate_hz: PositiveFloat
     support_k: PositiveInt
@@ -88,6 +97,7 @@ class TrackerConfig(_Strict):
     closest_window_s: PositiveFloat
     limits: Limits
     methods: dict[str, Method]
+    flight: FlightLimits = FlightLimits()
 
     @property
     def dt(self) -> float:

@@ -8,6 +8,8 @@ history_window: 2000         # samples kept for relearning (k-means prunes them 
 closest_window_s: 1.0        # the closest point is searched within +-this of the vehicle's progress
                              # along the path, so that a path crossing itself is not matched to
                              # its other pass
+flight:                      # `companion fly`'s limits
+  corridor_m: 1.0            # m off the path (or the transfer leg): the flight ends in Hold
 limits:
   correction_max_m: 1.0            # |c|: the reference never moves further from the path
   correction_speed_max_m_s: 1.0    # |c(k+1) - c(k)| / dt: no step in the reference

@@ -138,12 +138,15 @@ def test_a_dead_flight_controller_is_detected_within_2_s() -> None:
         _, err = proc.communicate(timeout=30)
         detected = time.monotonic() - killed
         sitl.proc.wait()
-    assert proc.returncode == 2
+    assert proc.returncode == 7  # link-lost (docs/flight.md)
     match = re.search(r"lost the flight controller: no telemetry for ([0-9.]+) s", err)
     assert match, err
     print(f"silent {match.group(1)} s when detected; exited {detected:.2f} s after the kill")
     assert float(match.group(1)) < 2.0  # the 1.5 s link timeout, checked every 0.1 s
-    assert detected < 4.0  # then the flight log is closed and MAVSDK torn down
+    # then one Land is tried (MAVSDK answers TIMEOUT after about 2 s: the FC is gone), the
+    # flight log closed and MAVSDK torn down
+    assert detected < 6.0
+    assert "Land failed: land refused: TIMEOUT" in err
 
 
 async def test_a_stalled_control_task_commands_hold_within_1_s(tmp_path: Path,

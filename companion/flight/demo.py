@@ -1,5 +1,7 @@
-"""`companion demo`: the bundled SITL with the paper's F1* fault, the paper's mission flown three
-times over real MAVLink (uncorrected, the paper's method, best), the comparison and the figures.
+"""`companion demo`: the bundled SITL with the paper's F1* fault, the paper's mission flown four
+times over real MAVLink (uncorrected, the paper's method, the non-learned rule, best), the
+comparison and the figures. `rule` (the evaluator's no_predictor: the paper's PID rule on the
+observed deviation, with its tuned gains) is the honest baseline a learned method must beat.
 
 The SITL runs as a subprocess at a speed factor (simulated seconds per wall second) and the
 companion's clock runs at the same factor, so the demo takes about a minute.
@@ -18,6 +20,7 @@ from companion.mission import load_mission
 
 ROOT = Path(__file__).resolve().parents[2]
 INSTANCE = 7  # away from the default 0, so that a real SITL on 14540 is not disturbed
+METHODS = ("none", "paper", "rule", "best")
 
 
 def demo(out: Path, speed: float = 3.0) -> list[FlightResult]:
@@ -29,8 +32,8 @@ def demo(out: Path, speed: float = 3.0) -> list[FlightResult]:
     results = []
     started = time.monotonic()
     try:
-        for i, method in enumerate(("none", "paper", "best")):
-            print(f"[{i + 1}/3] flying {mission.name} with method {method}", flush=True)
+        for i, method in enumerate(METHODS):
+            print(f"[{i + 1}/{len(METHODS)}] flying {mission.name} with method {method}", flush=True)
             cfg = FlightConfig(url=f"udpin://0.0.0.0:{14540 + INSTANCE}", mission=mission,
                                method=method, fc_profile="px4", log_dir=out / "logs",
                                vehicle="hummingbird", fault="F1star", time_scale=speed)

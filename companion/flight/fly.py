@@ -1,29 +1,37 @@
 """One flight: connect, take off, go to the start, fly the mission with the Tracker, end action.
 
-During the mission three tasks run under one TaskGroup, beside the telemetry streams:
+Everything that can be checked is checked before arming (the mission, the model, the log
+directory, the relearn worker). From arming on, every way the flight can end goes through the
+Supervisor (companion/flight/supervisor.py): one commanded safe action, its reason published,
+an exit code per kind. Every setpoint step, in the transfer as in the mission, first checks
+that the companion still has the vehicle (Offboard, armed), that telemetry is alive and that
+the vehicle is inside the deviation corridor about its path.
+
+During the mission four tasks run under one TaskGroup, beside the telemetry streams:
   control   every setpoint period on a monotonic deadline: the latest telemetry, the Tracker's
-            step, the setpoint; relearning is handed to a worker thread and the new model
-            swapped in when ready, never delaying a setpoint
+            step, the setpoint; relearning is handed to the relearn worker (a process) and the
+            new model swapped in when ready, never delaying a setpoint
   watchdog  MAVSDK keeps re-sending the last setpoint at 20 Hz, so if control stalls PX4's
             offboard-loss failsafe never fires: after `watchdog_s` without a step, command Hold
   link      no position telemetry for `link_timeout_s`: the flight controller is gone
-Both failures end the flight with a clear error (exit code non-zero in the CLI).
+  commands  ground commands (hold, land, abort), and the ground link task's health
+A task that raises ends the flight as a failure, in Hold.
 """
 
 from __future__ import annotations
 
 import asyncio
+import contextlib
 import gc
 import logging
 import math
-import multiprocessing
-import os
 import threading
 import time
-from collections.abc import Callable
-from concurrent.futures import Executor, Future, ProcessPoolExecutor, ThreadPoolExecutor
+from collections.abc import Callable, Coroutine
+from concurrent.futures import Future
 from dataclasses import dataclass, replace
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import numpy.typing as npt
@@ -32,24 +40,35 @@ from companion.config import load_tracker_config, method_for
 from companion.evaluation.metrics import path_deviation, tracking_error
 from companion.flight.flightlog import FlightLog, log_name
 from companion.flight.link import FCLink
+from companion.flight.relearner import Relearner, RelearnerError
+from companion.flight.supervisor import (
+    Breach,
+    FlightEnded,
+    FlightError,
+    Supervisor,
+    check_log_dir,
+    off_segment,
+    outside_control,
+)
 from companion.ground.mqtt import GroundLink, MqttConfig
 from companion.learning.model import Model, ModelError, load_model
-from companion.learning.pruning import prune
 from companion.mission import Mission
-from companion.tracker import Command, Relearned, Tracker, relearn
+from companion.tracker import Command, Relearned, Tracker
 from companion.trajectory import through
 
 Array = npt.NDArray[np.float64]
 log = logging.getLogger("companion.fly")
-METHODS = {"none": "none", "paper": "paper", "best": "best"}
+# `companion fly --method` to the method in params/companion.yaml: `rule` is the evaluator's
+# no_predictor variant (the paper's PID rule on the observed deviation, its tuned gains), the
+# honest non-learned baseline
+METHODS = {"none": "none", "paper": "paper", "rule": "no_predictor", "best": "best"}
 TRANSFER_SPEED_M_S = 0.5  # to the mission's start, uncorrected
 SETTLE_S = 1.0  # held at the goal after the mission
 SETTLED_M, SETTLED_M_S = 0.03, 0.05  # at the start: within 3 cm and 5 cm/s ...
 SETTLE_MAX_S = 10.0  # ... or this long (simulated s): a slow cascade's integrators converge
 
 
-class FlightError(RuntimeError):
-    """The flight was refused or aborted; the message says why."""
+__all__ = ["FlightConfig", "FlightEnded", "FlightError", "FlightResult", "fly", "prepare"]
 
 
 class GroundCommand(Exception):  # noqa: N818 - a request, not an error
@@ -60,7 +79,7 @@ class GroundCommand(Exception):  # noqa: N818 - a request, not an error
 class FlightConfig:
     url: str
     mission: Mission
-    method: str = "best"  # none, paper or best
+    method: str = "best"  # none, paper, rule or best
     model: Path | None = None  # the meta-trained artifact (default: the shipped one for fc)
     fc_profile: str = "px4"  # which tuned gains and look-ahead profile (px4 for a real PX4)
     log_dir: Path = Path("logs")
@@ -71,6 +90,7 @@ class FlightConfig:
     link_timeout_s: float = 1.5  # no position telemetry for this long (wall s): the FC is gone
     allow_uncorrected: bool = False  # fly method none when the model cannot be loaded
     mqtt: MqttConfig | None = None  # the ground link, off unless configured
+    corridor_m: float | None = None  # deviation corridor about the path (None: params' flight)
 
 
 @dataclass(frozen=True)
@@ -87,6 +107,7 @@ class FlightResult:
     cpu_share: float = math.nan  # CPU seconds per wall second over the mission (1 = a core)
     ended_by: str = "mission"  # or "ground: land" / "ground: hold"
     mqtt_dropped: int = 0  # ground messages lost to a full queue while the broker was away
+    relearn_workers_lost: int = 0  # relearn workers that died in flight (the flight flew on)
 
 
 def default_model(method: str, fc_profile: str) -> Path:
@@ -97,11 +118,11 @@ def default_model(method: str, fc_profile: str) -> Path:
 def prepare(cfg: FlightConfig) -> tuple[Tracker, str]:
     """The Tracker for this flight, or FlightError before anything flies."""
     if cfg.method not in METHODS:
-        raise FlightError(f"unknown method {cfg.method!r} (none, paper, best)")
+        raise FlightError(f"unknown method {cfg.method!r} ({', '.join(METHODS)})")
     tcfg = load_tracker_config()
     method_name = cfg.method
     model: Model | None = None
-    if cfg.method != "none":
+    if method_for(tcfg, METHODS[cfg.method], cfg.fc_profile).uses_predictor:
         path = cfg.model or default_model(cfg.method, cfg.fc_profile)
         try:
             model = load_model(path, dt=tcfg.dt)
@@ -120,20 +141,22 @@ def prepare(cfg: FlightConfig) -> tuple[Tracker, str]:
 
 
 async def _stream(fc: FCLink, duration_s: float, dt: float, scale: float,
-                  setpoint: Callable[[float], tuple[Array, Array]],
+                  setpoint: Callable[[float], tuple[Array, Array]], guard: Callable[[], None],
                   until: Callable[[], bool] = lambda: False) -> None:
     """Send setpoint(t) every dt (simulated) for duration_s, or until `until()` holds, on a
-    monotonic deadline."""
+    monotonic deadline; `guard()` first at every step (it raises Breach)."""
     start = time.monotonic()
     k = 0
     while k * dt <= duration_s and not until():
+        guard()
         r, r_v = setpoint(k * dt)
         await fc.send(r, r_v)
         k += 1
         await asyncio.sleep(max(0.0, start + k * dt / scale - time.monotonic()))
 
 
-async def _settle(fc: FCLink, start: Array, dt: float, scale: float) -> None:
+async def _settle(fc: FCLink, start: Array, dt: float, scale: float,
+                  guard: Callable[[], None]) -> None:
     """Hold the start until the vehicle is still there for half a second (at most SETTLE_MAX_S):
     the mission's first second then begins from rest, as it was planned."""
     still = {"s": 0.0}
@@ -144,114 +167,174 @@ async def _settle(fc: FCLink, start: Array, dt: float, scale: float) -> None:
         still["s"] = still["s"] + dt if near and slow else 0.0
         return still["s"] >= 0.5
 
-    await _stream(fc, SETTLE_MAX_S, dt, scale, lambda _t: (start, np.zeros(3)), until=settled)
+    await _stream(fc, SETTLE_MAX_S, dt, scale, lambda _t: (start, np.zeros(3)), guard,
+                  until=settled)
 
 
 async def fly(cfg: FlightConfig, progress: Callable[[str], None] | None = None) -> FlightResult:
+    """Fly `cfg`; FlightError when refused before arming, FlightEnded (its kind and exit code)
+    when the flight ended early in a safe state."""
     say = progress or (lambda s: log.info("%s", s))
     tracker, method_name = prepare(cfg)  # refuses a bad model before connecting
-    relearner = relearn_process() if tracker.meta_model is not None else None
+    check_log_dir(cfg.log_dir)  # and a log directory that cannot take a file
+    try:
+        relearner = Relearner() if tracker.meta_model is not None else None
+    except RelearnerError as exc:
+        raise FlightError(f"refusing to take off: {exc}") from None
     ground = GroundLink(cfg.mqtt) if cfg.mqtt is not None else None
     ground_task = asyncio.create_task(ground.run(), name="mqtt") if ground else None
     try:
-        return await _fly(cfg, tracker, method_name, relearner, say, ground)
+        return await _fly(cfg, tracker, method_name, relearner, say, ground, ground_task)
     except FlightError as exc:
-        if ground is not None:
-            ground.event("failsafe", reason=str(exc))
+        if ground is not None and not isinstance(exc, FlightEnded):  # ended: published already
+            ground.event("ended", kind="refused", reason=str(exc), exit_code=exc.exit_code)
         raise
     finally:
         if relearner is not None:
-            relearner.shutdown(wait=False, cancel_futures=True)
+            relearner.shutdown()
         if ground is not None and ground_task is not None:
             await ground.close()
             ground_task.cancel()
             await asyncio.gather(ground_task, return_exceptions=True)
 
 
-def relearn_process() -> ProcessPoolExecutor:
-    """Relearning in its own process: k-means and the adaptation would otherwise take the GIL
-    from the control loop for milliseconds at a time (setpoint jitter p99 4.8 ms at 50 Hz with
-    a thread, measured). Started and warmed before connecting, so a flight never waits on it."""
-    pool = ProcessPoolExecutor(max_workers=1, mp_context=multiprocessing.get_context("spawn"))
-    pool.submit(warm_up).result(timeout=120)
-    return pool
-
-
-def warm_up() -> None:
-    """Import and run the relearning path once in the worker, and lower its priority: on a
-    companion computer's few cores the control loop must win when both want the CPU."""
-    os.nice(10)
-    rng = np.random.default_rng(0)
-    prune(rng.normal(size=(40, 6)), 20, seed=0)
-
-
 async def _fly(cfg: FlightConfig, tracker: Tracker, method_name: str,
-               relearner: Executor | None, say: Callable[[str], None],
-               ground: GroundLink | None) -> FlightResult:
+               relearner: Relearner | None, say: Callable[[str], None],
+               ground: GroundLink | None, ground_task: asyncio.Task[None] | None) -> FlightResult:
     def stage(name: str, text: str) -> None:
         say(text)
         if ground is not None:
             ground.event("stage", stage=name, text=text)
 
-    mission, traj, dt = cfg.mission, tracker.trajectory, tracker.dt
-    start = traj.position(0.0)
-    path = cfg.log_dir / log_name(cfg.vehicle, mission.name, method_name, cfg.fault)
+    mission, dt = cfg.mission, tracker.dt
     async with FCLink(cfg.url, connect_timeout_s=30.0) as fc:
+        sup = Supervisor(fc, ground)
         stage("connected", f"connected to {cfg.url}; arming and taking off to "
               f"{mission.takeoff_altitude_m} m")
-        await fc.arm_and_take_off(mission.takeoff_altitude_m)
-        here = fc.cells.position.copy()
-        await fc.start_offboard(here, np.zeros(3))
-        distance = float(np.linalg.norm(start - here))
-        if distance > 0.05:
-            stage("offboard", f"offboard; transfer {distance:.1f} m to the mission start")
-            leg = through(np.array([here, start]), speeds=TRANSFER_SPEED_M_S)
-            await _stream(fc, leg.duration, dt, cfg.time_scale,
-                          lambda t: (leg.position(t), leg.sample(t)[1]))
-        await _settle(fc, start, dt, cfg.time_scale)
-        stage("mission", f"flying {mission.name} ({traj.duration:.1f} s) with method "
-              f"{method_name}")
-        flightlog = FlightLog(path, {"vehicle": cfg.vehicle, "mission": mission.name,
-                                     "method": method_name, "fault": cfg.fault,
-                                     "fc_profile": cfg.fc_profile, "rate_hz": f"{1 / dt:g}",
-                                     "time_scale": f"{cfg.time_scale:g}"})
-        periods: list[float] = []
-        end_action: str = mission.end_action
-        ended_by = "mission"
-        cpu0, wall0 = time.process_time(), time.monotonic()
+        try:
+            await fc.arm_and_take_off(mission.takeoff_altitude_m)
+            await fc.start_offboard(fc.cells.position.copy(), np.zeros(3),
+                                    period_s=dt / cfg.time_scale)
+        except asyncio.CancelledError:
+            if not fc.armed_by_us:
+                raise
+            raise sup.signalled() from None
+        except Exception as exc:
+            if not fc.armed_by_us:  # nothing flew: refused, as a bad model is
+                raise FlightError(f"refusing to take off: {exc}") from None
+            raise await sup.end("takeoff", f"take-off failed: {exc}") from None
+        try:
+            flown = await _offboard(fc, cfg, tracker, method_name, relearner, ground,
+                                    ground_task, stage)
+            end_action = flown.end_action
+            stage("end", f"mission done ({flown.ended_by}); end action {end_action}")
+            try:
+                if end_action == "land":
+                    await fc.land()
+                elif end_action == "return":
+                    await fc.return_to_launch()
+                else:
+                    await fc.hold()
+            except Exception as exc:
+                raise Breach("failure", f"the end action {end_action} failed: {exc}") from None
+        except asyncio.CancelledError:  # SIGTERM or Ctrl-C: never leave the FC on a stale setpoint
+            raise sup.signalled() from None
+        except Breach as b:
+            raise await sup.end(b.kind, b.reason, b.commanded) from None
+        except Exception as exc:  # anything else: the companion failed
+            raise await sup.end("failure", f"{type(exc).__name__}: {exc}") from None
+        stage("ended", f"{end_action} complete")
+    result = _result(flown.log, tracker, flown.periods, method_name, cfg.time_scale)
+    return replace(result, ended_by=flown.ended_by, cpu_share=flown.cpu_share,
+                   mqtt_dropped=ground.dropped if ground is not None else 0,
+                   relearn_workers_lost=relearner.lost if relearner is not None else 0)
+
+
+@dataclass(frozen=True)
+class _Flown:
+    """What the offboard part of a flight that ended normally hands to its end."""
+
+    log: Path
+    periods: list[float]
+    end_action: str
+    ended_by: str
+    cpu_share: float
+
+
+class _Guard:
+    """The per-step checks: the companion still has the vehicle, telemetry is alive, the
+    vehicle is inside the corridor. Each raises Breach."""
+
+    def __init__(self, fc: FCLink, corridor_m: float, link_timeout_s: float) -> None:
+        self.fc, self.corridor_m, self.link_timeout_s = fc, corridor_m, link_timeout_s
+
+    def __call__(self, off_path_m: float) -> None:
+        who = outside_control(self.fc)
+        if who is not None:
+            raise Breach("outside-control", who)
+        silent = time.monotonic() - self.fc.cells.position_at
+        if silent > self.link_timeout_s:
+            raise Breach("link-lost", f"lost the flight controller: no telemetry for {silent:.1f} s")
+        if off_path_m > self.corridor_m:  # NaN (a telemetry glitch) is not a breach
+            raise Breach("corridor", f"left the {self.corridor_m:g} m corridor about the path "
+                                     f"({off_path_m:.2f} m off)")
+
+
+async def _offboard(fc: FCLink, cfg: FlightConfig, tracker: Tracker, method_name: str,
+                    relearner: Relearner | None, ground: GroundLink | None,
+                    ground_task: asyncio.Task[None] | None,
+                    stage: Callable[[str, str], None]) -> _Flown:
+    """In Offboard: the transfer to the start, the settling, the mission. Breach or
+    GroundCommand("abort") end it early."""
+    mission, traj, dt = cfg.mission, tracker.trajectory, tracker.dt
+    corridor = cfg.corridor_m if cfg.corridor_m is not None else tracker.cfg.flight.corridor_m
+    guard = _Guard(fc, corridor, cfg.link_timeout_s)
+    here, start = fc.cells.position.copy(), traj.position(0.0)
+    distance = float(np.linalg.norm(start - here))
+    if distance > 0.05:
+        stage("offboard", f"offboard; transfer {distance:.1f} m to the mission start")
+        leg = through(np.array([here, start]), speeds=TRANSFER_SPEED_M_S)
+        await _stream(fc, leg.duration, dt, cfg.time_scale,
+                      lambda t: (leg.position(t), leg.sample(t)[1]),
+                      lambda: guard(off_segment(fc.cells.position, here, start)))
+    await _settle(fc, start, dt, cfg.time_scale,
+                  lambda: guard(off_segment(fc.cells.position, start, start)))
+    stage("mission", f"flying {mission.name} ({traj.duration:.1f} s) with method {method_name}")
+    path = cfg.log_dir / log_name(cfg.vehicle, mission.name, method_name, cfg.fault)
+    flightlog = FlightLog(path, {"vehicle": cfg.vehicle, "mission": mission.name,
+                                 "method": method_name, "fault": cfg.fault,
+                                 "fc_profile": cfg.fc_profile, "rate_hz": f"{1 / dt:g}",
+                                 "time_scale": f"{cfg.time_scale:g}"})
+    periods: list[float] = []
+    end_action: str = mission.end_action
+    ended_by = "mission"
+    cpu0, wall0 = time.process_time(), time.monotonic()
+    try:
         try:
             await _mission(fc, tracker, flightlog, cfg, traj.duration + SETTLE_S, relearner,
-                           ground, periods)
+                           ground, ground_task, periods, guard)
         except GroundCommand as cmd:
             if str(cmd) == "abort":
-                await fc.hold()
-                raise FlightError("aborted by a ground command: holding") from None
+                raise Breach("ground-abort", "aborted by a ground command") from None
             end_action, ended_by = str(cmd), f"ground: {cmd}"
-        except asyncio.CancelledError:  # SIGTERM or Ctrl-C: never leave the FC on a stale setpoint
-            fc.hold_from_thread()
-            raise
-        finally:
+    except BaseException:
+        with contextlib.suppress(OSError):  # the log may be what failed
             flightlog.close()
-            # the whole process's CPU (MAVSDK's threads included, the relearn process not)
-            cpu_share = (time.process_time() - cpu0) / max(time.monotonic() - wall0, 1e-9)
-        stage("end", f"mission done ({ended_by}); end action {end_action}")
-        if end_action == "land":
-            await fc.land()
-        elif end_action == "return":
-            await fc.return_to_launch()
-        else:
-            await fc.hold()
-        stage("ended", f"{end_action} complete")
-    result = _result(path, tracker, periods, method_name, cfg.time_scale)
-    return replace(result, ended_by=ended_by, cpu_share=cpu_share,
-                   mqtt_dropped=ground.dropped if ground is not None else 0)
+        raise
+    try:
+        flightlog.close()
+    except OSError as exc:
+        raise Breach("failure", f"the flight log {path} failed: {exc}") from None
+    # the whole process's CPU (MAVSDK's threads included, the relearn process not)
+    cpu_share = (time.process_time() - cpu0) / max(time.monotonic() - wall0, 1e-9)
+    return _Flown(path, periods, end_action, ended_by, cpu_share)
 
 
 async def _mission(fc: FCLink, tracker: Tracker, flightlog: FlightLog, cfg: FlightConfig,
-                   duration_s: float, relearner: Executor | None, ground: GroundLink | None,
-                   periods: list[float]) -> None:
+                   duration_s: float, relearner: Relearner | None, ground: GroundLink | None,
+                   ground_task: asyncio.Task[None] | None, periods: list[float],
+                   guard: _Guard) -> None:
     dt, scale = tracker.dt, cfg.time_scale
-    pool = relearner if relearner is not None else ThreadPoolExecutor(max_workers=1)
     state: dict[str, float | bool] = {"last_tick": time.monotonic()}
     finished = asyncio.Event()
     telemetry_every = max(1, round(1.0 / (dt * cfg.mqtt.telemetry_hz))) if cfg.mqtt else 0
@@ -271,20 +354,30 @@ async def _mission(fc: FCLink, tracker: Tracker, flightlog: FlightLog, cfg: Flig
             due = tracker.observe(k * dt, p, v)
             relearned = False
             if pending is not None and pending.done():
-                tracker.install(pending.result())
-                pending, relearned = None, True
-            if due and pending is None and tracker.meta_model is not None:
-                pending = pool.submit(relearn, tracker.meta_model, tracker.relearn_job())
+                if (error := pending.exception()) is None:
+                    tracker.install(pending.result())
+                    relearned = True
+                else:
+                    assert relearner is not None
+                    _relearn_failed(relearner.failed(error), ground, k * dt)
+                pending = None
+            if (due and pending is None and relearner is not None and relearner.available
+                    and tracker.meta_model is not None):
+                pending = relearner.submit(tracker.meta_model, tracker.relearn_job())
             cmd = tracker.command()
             step_ms = (time.perf_counter() - begin) * 1e3
+            guard(float(np.linalg.norm(cmd.d)))  # before sending: a breach sends nothing more
             await fc.send(cmd.r, cmd.r_v)
             now = time.monotonic()
             latency_ms = (now - sample_at) * 1e3
             if last_send is not None:
                 periods.append(now - last_send)
             last_send = now
-            flightlog.step(cmd, p, v, relearned=relearned, step_ms=step_ms, late_ms=late_ms,
-                           latency_ms=latency_ms)
+            try:
+                flightlog.step(cmd, p, v, relearned=relearned, step_ms=step_ms,
+                               late_ms=late_ms, latency_ms=latency_ms)
+            except OSError as exc:  # a full disk, a failing card: the flight cannot be recorded
+                raise Breach("failure", f"the flight log {flightlog.path} failed: {exc}") from None
             if ground is not None:
                 _report(ground, cmd, p, v, k, relearned, telemetry_every)
             k += 1
@@ -298,7 +391,7 @@ async def _mission(fc: FCLink, tracker: Tracker, flightlog: FlightLog, cfg: Flig
         await asyncio.wait([fired, ended], return_when=asyncio.FIRST_COMPLETED)
         ended.cancel()
         if fired.done():
-            raise FlightError(dog.message)
+            raise Breach("failure", dog.message, dog.commanded)
         fired.cancel()
 
     async def commands() -> None:
@@ -307,18 +400,25 @@ async def _mission(fc: FCLink, tracker: Tracker, flightlog: FlightLog, cfg: Flig
             return
         getter = asyncio.ensure_future(ground.commands.get())
         ended = asyncio.ensure_future(finished.wait())
-        await asyncio.wait([getter, ended], return_when=asyncio.FIRST_COMPLETED)
+        waits: list[asyncio.Future[Any]] = [getter, ended]
+        if ground_task is not None:
+            waits.append(ground_task)
+        await asyncio.wait(waits, return_when=asyncio.FIRST_COMPLETED)
         ended.cancel()
         if getter.done():
             state["done"] = True  # the control loop ends at its next step
             raise GroundCommand(getter.result())
         getter.cancel()
+        if ground_task is not None and ground_task.done() and not finished.is_set():
+            died = None if ground_task.cancelled() else ground_task.exception()
+            raise Breach("failure", f"the ground link task ended mid-flight: {died!r}")
 
     async def link() -> None:
         while "done" not in state:
             silent = time.monotonic() - fc.cells.position_at
             if silent > cfg.link_timeout_s:
-                raise FlightError(f"lost the flight controller: no telemetry for {silent:.1f} s")
+                raise Breach("link-lost",
+                             f"lost the flight controller: no telemetry for {silent:.1f} s")
             await asyncio.sleep(0.1)
 
     # Everything allocated so far (MAVSDK, numpy, the models) is moved out of the collector's
@@ -333,20 +433,40 @@ async def _mission(fc: FCLink, tracker: Tracker, flightlog: FlightLog, cfg: Flig
     dog.start()
     try:
         async with asyncio.TaskGroup() as tg:
-            tg.create_task(control(), name="control")
-            tg.create_task(watchdog(), name="watchdog")
-            tg.create_task(link(), name="link")
-            tg.create_task(commands(), name="ground-commands")
-    except* FlightError as group:
-        raise group.exceptions[0] from None
-    except* GroundCommand as group:
-        raise group.exceptions[0] from None
+            for name, task in (("control", control), ("watchdog", watchdog), ("link", link),
+                               ("ground-commands", commands)):
+                tg.create_task(_watched(name, task()), name=name)
+    except BaseExceptionGroup as group:
+        raise _first(group) from None
     finally:
         state["done"] = True
         gc.unfreeze()
         dog.join(timeout=1.0)
-        if relearner is None:
-            pool.shutdown(wait=False, cancel_futures=True)
+
+
+async def _watched(name: str, task: Coroutine[Any, Any, None]) -> None:
+    """A flight task: any exception of its own ends the flight as a failure, named."""
+    try:
+        await task
+    except (Breach, GroundCommand):
+        raise
+    except Exception as exc:
+        raise Breach("failure", f"the {name} task died: {type(exc).__name__}: {exc}") from exc
+
+
+def _first(group: BaseExceptionGroup[BaseException]) -> BaseException:
+    """The ending the tasks raised: a Breach before a ground command (both may land at once)."""
+    for kind in (Breach, GroundCommand):
+        for exc in group.exceptions:
+            if isinstance(exc, kind):
+                return exc
+    return group
+
+
+def _relearn_failed(why: str, ground: GroundLink | None, t: float) -> None:
+    log.warning("%s", why)
+    if ground is not None:
+        ground.event("relearn_failed", t=t, reason=why)
 
 
 def _report(ground: GroundLink, cmd: Command, p: Array, v: Array, k: int, relearned: bool,
@@ -375,18 +495,20 @@ class Watchdog(threading.Thread):
         self.fc, self.state, self.limit_s = fc, state, limit_s
         self.fired: Future[object] = Future()
         self.message = ""
+        self.commanded: str | None = None  # "commanded Hold" when its Hold went out
         self.held_at: float | None = None
 
     def run(self) -> None:
         while not self.state.get("done"):
             stalled = time.monotonic() - float(self.state["last_tick"])
             if stalled > self.limit_s:
+                self.message = f"control task stalled for {stalled:.2f} s"
                 try:
                     self.fc.hold_from_thread()
                     self.held_at = time.monotonic()
-                    self.message = f"control task stalled for {stalled:.2f} s: commanded Hold"
-                except Exception as exc:  # the link may be gone as well
-                    self.message = f"control task stalled for {stalled:.2f} s; Hold failed: {exc}"
+                    self.commanded = "commanded Hold"
+                except Exception as exc:  # the link may be gone as well: the supervisor lands
+                    self.message += f" (Hold failed: {exc})"
                 if not self.fired.done():  # the flight may have just ended
                     self.fired.set_result(None)
                 return

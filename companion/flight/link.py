@@ -33,7 +33,12 @@ log = logging.getLogger("companion.link")
 
 
 class LinkError(RuntimeError):
-    """The flight controller could not be reached, refused a request, or went silent."""
+    """The flight controller could not be reached, refused a request, or went silent.
+    `unanswered`: no answer came (the link may be gone), rather than a refusal."""
+
+    def __init__(self, message: str, unanswered: bool = False) -> None:
+        super().__init__(message)
+        self.unanswered = unanswered
 
 
 @dataclass
@@ -84,6 +89,8 @@ class FCLink:
         self.telemetry: TelemetryAsync | None = None
         self.action: ActionAsync | None = None
         self.offboard: OffboardAsync | None = None
+        self.armed_by_us = False  # the arm request was accepted: from here a failure must land
+        self._released = False  # offboard given up to someone else: nothing is sent any more
 
     async def __aenter__(self) -> FCLink:
         _own_default_executor(asyncio.get_running_loop())
@@ -161,10 +168,12 @@ class FCLink:
         try:
             return await asyncio.wait_for(call, timeout_s)
         except TimeoutError:
-            raise LinkError(f"{what}: no answer within {timeout_s:.0f} s") from None
+            raise LinkError(f"{what}: no answer within {timeout_s:g} s", unanswered=True) from None
         except Exception as exc:  # MAVSDK raises <Plugin>Error with .result
             result = getattr(exc, "result", None)
-            raise LinkError(f"{what} refused: {getattr(result, 'name', result) or exc}") from None
+            name = getattr(result, "name", result)
+            raise LinkError(f"{what} refused: {name or exc}",
+                            unanswered=name in ("TIMEOUT", "NO_SYSTEM", "CONNECTION_ERROR")) from None
 
     async def wait_until(self, what: str, predicate: Any, timeout_s: float) -> None:
         deadline = time.monotonic() + timeout_s
@@ -180,30 +189,57 @@ class FCLink:
         await self.wait_until("position telemetry", lambda: self.cells.samples > 0, timeout_s)
         await self._request("set takeoff altitude", self.action.set_takeoff_altitude(altitude_m))
         await self._request("arm", self.action.arm())
+        self.armed_by_us = True
         await self._request("takeoff", self.action.takeoff())
         await self.wait_until(f"the take-off to {altitude_m:.1f} m",
                               lambda: abs(-self.cells.position[2] - altitude_m) < 0.15,
                               timeout_s)
 
-    async def start_offboard(self, r: Array, r_v: Array, yaw_deg: float = 0.0) -> None:
-        """The first setpoint, then offboard.start() at once (MAVSDK's 3 s window)."""
+    async def start_offboard(self, r: Array, r_v: Array, period_s: float, lead_s: float = 0.5,
+                             attempts: int = 3, confirm_s: float = 3.0) -> None:
+        """Setpoints streamed first (PX4 enters Offboard only under a live stream; MAVSDK needs
+        one before start()), then offboard.start(), confirmed by the mode in HEARTBEAT (1 Hz).
+        A denied or unconfirmed start is retried, the stream going on, `attempts` times; then
+        LinkError. period_s and lead_s are wall seconds."""
         assert self.offboard is not None
-        await self.send(r, r_v, yaw_deg)
-        await self._request("offboard start", self.offboard.start())
+        await self._hold_stream(r, r_v, period_s, lead_s)
+        why = ""
+        for attempt in range(1, attempts + 1):
+            try:
+                await self._request("offboard start", self.offboard.start(), timeout_s=5.0)
+                await self._hold_stream(r, r_v, period_s, confirm_s,
+                                        until=lambda: self.cells.flight_mode == "OFFBOARD")
+                if self.cells.flight_mode == "OFFBOARD":
+                    return
+                why = f"the mode stayed {self.cells.flight_mode} for {confirm_s:.0f} s"
+            except LinkError as exc:
+                why = str(exc)
+            log.warning("offboard start, attempt %d of %d: %s", attempt, attempts, why)
+            await self._hold_stream(r, r_v, period_s, lead_s)
+        raise LinkError(f"offboard start failed {attempts} times (last: {why})")
+
+    async def _hold_stream(self, r: Array, r_v: Array, period_s: float, duration_s: float,
+                           until: Any = lambda: False) -> None:
+        deadline = time.monotonic() + duration_s
+        while time.monotonic() < deadline and not until():
+            await self.send(r, r_v)
+            await asyncio.sleep(period_s)
 
     async def send(self, r: Array, r_v: Array, yaw_deg: float = 0.0) -> None:
         """The position+velocity setpoint, handed to MAVSDK in line: the setter only stores the
         target for MAVSDK's own sender (about 0.1 ms), while the asyncio wrapper's executor
         round trip added milliseconds of scheduling jitter to the setpoint period."""
+        if self._released:
+            return
         assert self.offboard is not None
         self.offboard._plugin.set_position_velocity_ned(
             PositionNedYaw(float(r[0]), float(r[1]), float(r[2]), yaw_deg),
             VelocityNedYaw(float(r_v[0]), float(r_v[1]), float(r_v[2]), yaw_deg))
 
-    async def hold(self) -> None:
+    async def hold(self, request_timeout_s: float = 10.0) -> None:
         """Leave offboard for Hold (MAVSDK: stop the stream, then DO_SET_MODE Hold)."""
         assert self.offboard is not None
-        await self._request("offboard stop (hold)", self.offboard.stop())
+        await self._request("offboard stop (hold)", self.offboard.stop(), request_timeout_s)
 
     def hold_from_thread(self) -> None:
         """Hold, callable from a thread while the event loop may be blocked (the watchdog's
@@ -211,10 +247,21 @@ class FCLink:
         assert self.offboard is not None
         self.offboard._plugin.stop()
 
-    async def land(self, timeout_s: float = 60.0) -> None:
+    def release_offboard(self) -> None:
+        """Someone else has taken control: stop streaming without commanding anything (the
+        offboard plugin destroyed, so MAVSDK's own 20 Hz re-sending stops as well)."""
+        self._released = True
+        if self.offboard is not None:
+            with contextlib.suppress(Exception):
+                self.offboard.destroy()
+
+    async def land(self, timeout_s: float = 60.0, wait: bool = True,
+                   request_timeout_s: float = 10.0) -> None:
+        """Land; with `wait`, until the autopilot says it is on the ground."""
         assert self.action is not None
-        await self._request("land", self.action.land())
-        await self.wait_until("landing", lambda: not self.cells.in_air, timeout_s)
+        await self._request("land", self.action.land(), request_timeout_s)
+        if wait:
+            await self.wait_until("landing", lambda: not self.cells.in_air, timeout_s)
 
     async def return_to_launch(self, timeout_s: float = 120.0) -> None:
         assert self.action is not None

@@ -1,0 +1,138 @@
+"""The relearn worker: one spawned process beside the control loop, watched from both sides.
+
+Relearning runs in its own process: k-means and the adaptation would otherwise take the GIL
+from the control loop for milliseconds at a time (setpoint jitter p99 4.8 ms at 50 Hz with a
+thread, measured). It is started and warmed before connecting, so a flight never waits on it.
+
+Its death is not the flight's: a relearn that fails (the worker killed, out of memory) is
+reported, the flight flies on with the model it has, and the worker is restarted in the
+background (at most `restarts_max` times a flight). The worker in turn watches its parent: a
+`kill -9` of the companion leaves no orphan behind (the worker exits within `PARENT_POLL_S`,
+and multiprocessing's resource tracker, which waits on a pipe the worker holds, follows).
+"""
+
+from __future__ import annotations
+
+import logging
+import multiprocessing
+import os
+import threading
+import time
+from concurrent.futures import Future, ProcessPoolExecutor
+from concurrent.futures.process import BrokenProcessPool
+
+import numpy as np
+
+from companion.learning.model import Model
+from companion.learning.pruning import prune
+from companion.tracker import Relearned, relearn
+from companion.tracker.relearn import RelearnJob
+
+log = logging.getLogger("companion.relearner")
+PARENT_POLL_S = 0.2  # how often the worker checks that its parent still lives
+WARM_UP_TIMEOUT_S = 120.0
+
+
+class RelearnerError(RuntimeError):
+    """The worker could not be started (before arming: the flight is refused)."""
+
+
+def _watch_parent(parent: int) -> None:
+    """In the worker: exit when the parent is gone (re-parented: getppid changes). A pipe or
+    PR_SET_PDEATHSIG would do on Linux alone; polling works wherever Python runs."""
+    while os.getppid() == parent:
+        time.sleep(PARENT_POLL_S)
+    os._exit(0)  # no clean-up to do: the job, if any, has no one to return to
+
+
+def _init_worker(parent: int) -> None:
+    """Lower the worker's priority (on a companion computer's few cores the control loop must
+    win when both want the CPU) and start watching the parent."""
+    os.nice(10)
+    threading.Thread(target=_watch_parent, args=(parent,), name="parent-watch",
+                     daemon=True).start()
+
+
+def warm_up() -> int:
+    """Import and run the relearning path once in the worker; its pid."""
+    rng = np.random.default_rng(0)
+    prune(rng.normal(size=(40, 6)), 20, seed=0)
+    return os.getpid()
+
+
+def _start_pool() -> tuple[ProcessPoolExecutor, int]:
+    pool = ProcessPoolExecutor(max_workers=1, mp_context=multiprocessing.get_context("spawn"),
+                               initializer=_init_worker, initargs=(os.getpid(),))
+    try:
+        pid = pool.submit(warm_up).result(timeout=WARM_UP_TIMEOUT_S)
+    except Exception as exc:
+        pool.shutdown(wait=False, cancel_futures=True)
+        raise RelearnerError(f"the relearn worker did not start: {exc!r}") from None
+    return pool, pid
+
+
+class Relearner:
+    """`submit` a relearn (None while no worker is available); `failed` when one raised."""
+
+    def __init__(self, restarts_max: int = 2) -> None:
+        self._pool: ProcessPoolExecutor | None
+        self._pool, self.pid = _start_pool()
+        self.restarts_max = restarts_max
+        self.restarts = 0
+        self.lost = 0  # workers that died during the flight
+        self._restarting: threading.Thread | None = None
+        self._closed = False
+
+    @property
+    def available(self) -> bool:
+        return self._pool is not None
+
+    def submit(self, meta_model: Model, job: RelearnJob) -> Future[Relearned] | None:
+        pool = self._pool
+        if pool is None:
+            return None
+        try:
+            return pool.submit(relearn, meta_model, job)
+        except BrokenProcessPool as exc:  # died between two relearns
+            self.failed(exc)
+            return None
+
+    def failed(self, exc: BaseException) -> str:
+        """A relearn raised: what happened, in words for the log and the ground. A dead worker
+        is replaced in the background; any other error leaves the worker as it is."""
+        if not isinstance(exc, BrokenProcessPool):
+            return f"relearn failed: {exc!r}; flying on with the current model"
+        pool, self._pool = self._pool, None
+        if pool is None:  # already being replaced
+            return "relearn worker lost; flying on with the current model"
+        self.lost += 1
+        pool.shutdown(wait=False, cancel_futures=True)
+        if self.restarts >= self.restarts_max:
+            return (f"relearn worker {self.pid} died ({self.lost} lost); no restart left: "
+                    "flying on without relearning")
+        self.restarts += 1
+        self._restarting = threading.Thread(target=self._restart, name="relearn-restart",
+                                            daemon=True)
+        self._restarting.start()
+        return (f"relearn worker {self.pid} died; flying on with the current model while it "
+                f"restarts ({self.restarts} of {self.restarts_max})")
+
+    def _restart(self) -> None:
+        try:
+            pool, pid = _start_pool()
+        except RelearnerError as exc:
+            log.warning("%s: flying on without relearning", exc)
+            return
+        if self._closed:  # the flight ended while it started
+            pool.shutdown(wait=False, cancel_futures=True)
+            return
+        self.pid, self._pool = pid, pool
+        log.info("relearn worker restarted (pid %d)", pid)
+
+    def shutdown(self) -> None:
+        self._closed = True
+        if self._restarting is not None:
+            self._restarting.join(timeout=5.0)
+        pool, self._pool = self._pool, None
+        if pool is not None:
+            pool.shutdown(wait=False, cancel_futures=True)

@@ -1,0 +1,189 @@
+"""How a flight ends: every kind of ending, the one safe action it commands, its exit code.
+
+From arming to the end action, whatever goes wrong (an exception, a task that dies, the
+control loop stalled, the flight log unwritable, the link lost, a signal, the vehicle taken
+over or pushed off its path) ends through `Supervisor.end`: one commanded safe action, logged
+and published on the ground link as an `ended` event with its reason, and the exit code of its
+kind (`companion fly` returns it; the table is in docs/flight.md and `companion fly --help`).
+
+Hold where the vehicle can hold (it is flying in Offboard under the companion), Land where it
+cannot (the take-off or the offboard start failed half-way, the link to the flight controller
+is unusable), and nothing at all when someone else has taken control: a pilot, a ground
+station or the autopilot's own failsafe that switched the mode away from Offboard, or a
+disarm, is obeyed, never fought, as PX4's offboard examples expect.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import errno
+import logging
+import os
+import textwrap
+from dataclasses import dataclass
+from pathlib import Path
+from typing import TYPE_CHECKING
+
+import numpy as np
+import numpy.typing as npt
+
+if TYPE_CHECKING:
+    from companion.flight.link import FCLink
+    from companion.ground.mqtt import GroundLink
+
+Array = npt.NDArray[np.float64]
+log = logging.getLogger("companion.supervisor")
+# A backstop only: MAVSDK answers TIMEOUT itself after its retries (about 1.7 s, measured), and a
+# call abandoned before that deadlocks MAVSDK's teardown (the executor thread never returns).
+COMMAND_TIMEOUT_S = 10.0
+
+
+@dataclass(frozen=True)
+class Ending:
+    kind: str
+    exit_code: int
+    action: str  # hold, land, none or "end action"
+    meaning: str
+
+
+ENDINGS = {e.kind: e for e in (
+    Ending("completed", 0, "end action", "the mission flown, or ended early by a ground `land` "
+           "or `hold` command; the end action done"),
+    Ending("refused", 2, "none", "refused before arming (bad mission, model, parameters or log "
+           "directory; no autopilot; arming denied): nothing flew"),
+    Ending("ground-abort", 3, "hold", "aborted by a ground `abort` command"),
+    Ending("outside-control", 4, "none", "a pilot, ground station or failsafe switched the mode "
+           "away from Offboard, or disarmed: streaming stopped, nothing commanded"),
+    Ending("corridor", 5, "hold", "the vehicle left the deviation corridor about the path "
+           "(flight.corridor_m in params/companion.yaml)"),
+    Ending("failure", 6, "hold", "the companion failed mid-flight: an exception, a task that "
+           "died, the control loop stalled (watchdog), the flight log unwritable"),
+    Ending("link-lost", 7, "land", "no telemetry from the flight controller (link_timeout_s)"),
+    Ending("takeoff", 8, "land", "the take-off or the offboard start failed after arming"),
+    Ending("signal", 143, "hold", "SIGTERM or Ctrl-C mid-flight"),
+)}
+
+
+def exit_code_table() -> str:
+    """The table for `companion fly --help` (docs/flight.md holds the same)."""
+    return "\n".join(textwrap.fill(f"{e.exit_code:>5}  {e.kind:<15} {e.action:<10} "
+                                   f"{e.meaning}", 96, subsequent_indent=" " * 35)
+                     for e in ENDINGS.values())
+
+
+class FlightError(RuntimeError):
+    """The flight was refused or aborted; the message says why (exit code 2: refused)."""
+
+    exit_code = 2
+
+
+class FlightEnded(FlightError):  # noqa: N818 - an ending, not always an error
+    """The flight ended early in a commanded safe state (or under outside control)."""
+
+    def __init__(self, kind: str, message: str) -> None:
+        super().__init__(message)
+        self.kind = kind
+        self.exit_code = ENDINGS[kind].exit_code
+
+
+class Breach(Exception):  # noqa: N818 - a condition met, not a programming error
+    """Raised inside the flight's tasks: the flight must end as `kind`. `commanded` when the
+    safe action was already taken (the watchdog's Hold, from its thread)."""
+
+    def __init__(self, kind: str, reason: str, commanded: str | None = None) -> None:
+        super().__init__(reason)
+        self.kind, self.reason, self.commanded = kind, reason, commanded
+
+
+def outside_control(fc: FCLink) -> str | None:
+    """Someone else has the vehicle: what, in words; None while the companion has it. MAVSDK
+    reads mode and arming from HEARTBEAT (1 Hz), so this notices within a second."""
+    c = fc.cells
+    if not c.armed:
+        return "outside control: disarmed"
+    if c.flight_mode != "OFFBOARD":
+        return f"outside control: mode {c.flight_mode}"
+    return None
+
+
+def off_segment(p: Array, a: Array, b: Array) -> float:
+    """Distance (m) of p from the segment a-b: the transfer leg's corridor."""
+    ab = b - a
+    span = float(ab @ ab)
+    s = 0.0 if span == 0.0 else float(np.clip((p - a) @ ab / span, 0.0, 1.0))
+    return float(np.linalg.norm(p - (a + s * ab)))
+
+
+def check_log_dir(path: Path) -> None:
+    """Before arming: the log directory exists (created) and takes a file, or FlightError."""
+    probe = path / f".write-probe-{os.getpid()}"
+    try:
+        path.mkdir(parents=True, exist_ok=True)
+        with probe.open("wb") as f:
+            f.write(b"probe\n")
+            f.flush()
+            os.fsync(f.fileno())
+    except OSError as exc:
+        what = errno.errorcode.get(exc.errno or 0, "error")
+        raise FlightError(f"refusing to take off: the flight log directory {path} is not "
+                          f"writable ({what}: {exc.strerror or exc})") from None
+    finally:
+        with contextlib.suppress(OSError):
+            probe.unlink()
+
+
+class Supervisor:
+    """Ends the flight once: `raise await sup.end(kind, reason)`."""
+
+    def __init__(self, fc: FCLink, ground: GroundLink | None) -> None:
+        self.fc, self.ground = fc, ground
+        self.ended: FlightEnded | None = None
+
+    async def end(self, kind: str, reason: str, commanded: str | None = None) -> FlightEnded:
+        if self.ended is not None:  # one ending a flight: a second cause changes nothing
+            log.warning("after the end (%s): %s", self.ended, reason)
+            return self.ended
+        ending = ENDINGS[kind]
+        if ending.action == "none":
+            self.fc.release_offboard()  # MAVSDK's own re-sending stops too
+            done = "streaming stopped, nothing commanded"
+        else:
+            done = commanded or await self._command(ending.action)
+        return self._record(kind, f"{reason}: {done}")
+
+    def signalled(self) -> FlightEnded:
+        """SIGTERM or Ctrl-C: Hold from here, synchronously (the task is being cancelled)."""
+        if self.ended is not None:
+            return self.ended
+        try:
+            self.fc.hold_from_thread()
+            done = "commanded Hold"
+        except Exception as exc:  # the link may be gone as well
+            done = f"Hold failed: {exc}"
+        return self._record("signal", f"stopped by a signal mid-flight: {done}")
+
+    def _record(self, kind: str, message: str) -> FlightEnded:
+        self.ended = FlightEnded(kind, message)
+        log.error("flight ended (%s, exit %d): %s", kind, self.ended.exit_code, message)
+        if self.ground is not None:
+            self.ground.event("ended", kind=kind, reason=message, exit_code=self.ended.exit_code)
+        return self.ended
+
+    async def _command(self, action: str) -> str:
+        """Hold or Land, the other if that one is refused (not if it went unanswered: the link
+        is gone, and a second request would only wait as long again); what was done."""
+        from companion.flight.link import LinkError  # noqa: PLC0415 - link imports MAVSDK
+
+        errors: list[str] = []
+        for a in ("hold", "land") if action == "hold" else ("land", "hold"):
+            try:
+                if a == "hold":
+                    await self.fc.hold(request_timeout_s=COMMAND_TIMEOUT_S)
+                else:
+                    await self.fc.land(wait=False, request_timeout_s=COMMAND_TIMEOUT_S)
+                return f"commanded {a.capitalize()}" + (f" ({errors[0]})" if errors else "")
+            except Exception as exc:
+                errors.append(f"{a.capitalize()} failed: {exc}")
+                if isinstance(exc, LinkError) and exc.unanswered:
+                    break
+        return "no safe action could be commanded (" + "; ".join(errors) + ")"
