@@ -50,7 +50,8 @@ class Cells:
     position_at: float = -math.inf
     armed: bool = False
     in_air: bool = False
-    flight_mode: str = "UNKNOWN"
+    flight_mode: str = "UNKNOWN"  # from HEARTBEAT: 1 Hz
+    landed_state: str = "UNKNOWN"  # from EXTENDED_SYS_STATE: faster (PX4 onboard: 5 Hz)
     healthy: bool = False
     samples: int = 0  # position-velocity samples received
 
@@ -139,12 +140,16 @@ class FCLink:
             async for m in tel.subscribe_flight_mode():
                 c.flight_mode = getattr(m, "name", str(m))
 
+        async def landed() -> None:
+            async for s in tel.subscribe_landed_state():
+                c.landed_state = getattr(s, "name", str(s))
+
         async def health() -> None:
             async for h in tel.subscribe_health_all_ok():
                 c.healthy = bool(h)
 
         self._tasks = [asyncio.create_task(f(), name=f"telemetry-{f.__name__}")
-                       for f in (position, armed, in_air, mode, health)]
+                       for f in (position, armed, in_air, mode, landed, health)]
 
     async def __aexit__(self, exc_type: type[BaseException] | None, exc: BaseException | None,
                         tb: TracebackType | None) -> None:

@@ -36,6 +36,7 @@ log = logging.getLogger("companion.supervisor")
 # A backstop only: MAVSDK answers TIMEOUT itself after its retries (about 1.7 s, measured), and a
 # call abandoned before that deadlocks MAVSDK's teardown (the executor thread never returns).
 COMMAND_TIMEOUT_S = 10.0
+HEARTBEAT_WAIT_S = 1.3  # wall s: PX4 (and the SITL) send HEARTBEAT at 1 Hz of wall time
 
 
 @dataclass(frozen=True)
@@ -97,12 +98,15 @@ class Breach(Exception):  # noqa: N818 - a condition met, not a programming erro
 
 def outside_control(fc: FCLink) -> str | None:
     """Someone else has the vehicle: what, in words; None while the companion has it. MAVSDK
-    reads mode and arming from HEARTBEAT (1 Hz), so this notices within a second."""
+    reads mode and arming from HEARTBEAT (1 Hz): a landing (Land, or Return's last phase) shows
+    sooner in the landed state, which the companion never causes in Offboard."""
     c = fc.cells
     if not c.armed:
         return "outside control: disarmed"
     if c.flight_mode != "OFFBOARD":
         return f"outside control: mode {c.flight_mode}"
+    if c.landed_state == "LANDING":
+        return "outside control: landing"
     return None
 
 
@@ -143,13 +147,30 @@ class Supervisor:
         if self.ended is not None:  # one ending a flight: a second cause changes nothing
             log.warning("after the end (%s): %s", self.ended, reason)
             return self.ended
+        if kind == "corridor" and await self._outside_soon():
+            kind, reason = "outside-control", self._outside_now()
         ending = ENDINGS[kind]
         if ending.action == "none":
-            self.fc.release_offboard()  # MAVSDK's own re-sending stops too
+            self.fc.release_offboard()  # at once: MAVSDK's own re-sending stops too
+            await self._outside_soon()  # then, commanding nothing, the next HEARTBEAT names it
+            reason = self._outside_now() if reason == "outside control: landing" else reason
             done = "streaming stopped, nothing commanded"
         else:
             done = commanded or await self._command(ending.action)
         return self._record(kind, f"{reason}: {done}")
+
+    async def _outside_soon(self) -> bool:
+        """Whether the next HEARTBEAT shows someone else in control: a vehicle that left the
+        corridor may have been switched to Land or Return a moment before, and the companion
+        must not command it back to Hold."""
+        c = self.fc.cells
+        with contextlib.suppress(Exception):  # LinkError: timed out, no one else in sight
+            await self.fc.wait_until("a HEARTBEAT", lambda: not c.armed
+                                     or c.flight_mode != "OFFBOARD", HEARTBEAT_WAIT_S)
+        return outside_control(self.fc) is not None
+
+    def _outside_now(self) -> str:
+        return outside_control(self.fc) or "outside control"
 
     def signalled(self) -> FlightEnded:
         """SIGTERM or Ctrl-C: Hold from here, synchronously (the task is being cancelled)."""

@@ -1,0 +1,370 @@
+"""Every way a flight can end, against `sitl run` as a subprocess: one safe end each.
+
+Each test breaks a flight for real (a killed process, a full disk, a second MAVLink client
+taking over, a flood of hostile setpoints) and asserts the end: the SITL's mode read back over
+MAVLink, the reason raised, logged or published, the exit code, and no process left behind.
+SITL instances 40-49 (this file's own UDP ports).
+"""
+
+from __future__ import annotations
+
+import asyncio
+import os
+import signal
+import socket
+import subprocess
+import sys
+import threading
+import time
+from collections.abc import Callable
+from pathlib import Path
+
+import pytest
+from pymavlink.dialects.v20 import common as mav
+
+from companion.flight import link as link_module
+from companion.flight.flightlog import read_log
+from companion.flight.fly import FlightConfig, FlightEnded, fly
+from companion.flight.sitlproc import SitlProcess
+from companion.mission import load_mission
+from companion.tracker import Command, Tracker
+from sitl.mavlink.modes import FlightMode
+from tests.broker import listening, mosquitto
+from tests.mavclient import MavClient
+from tests.support import sitl_process
+
+pytestmark = pytest.mark.mavlink
+ROOT = Path(__file__).resolve().parents[1]
+SLALOM = ROOT / "missions" / "paper-slalom.yaml"
+SPEED = 3.0
+FORCE = 21196  # COMPONENT_ARM_DISARM param2: disarm in the air
+
+
+# ---------------------------------------------------------------- helpers
+def descendants(pid: int) -> set[int]:
+    """Every process below `pid`, from /proc (psutil is not a dependency)."""
+    children: dict[int, list[int]] = {}
+    for entry in os.listdir("/proc"):
+        if not entry.isdigit():
+            continue
+        try:
+            stat = Path(f"/proc/{entry}/stat").read_text()
+        except OSError:
+            continue  # gone meanwhile
+        ppid = int(stat.rsplit(")", 1)[1].split()[1])
+        children.setdefault(ppid, []).append(int(entry))
+    found, todo = set(), [pid]
+    while todo:
+        for c in children.get(todo.pop(), []):
+            found.add(c)
+            todo.append(c)
+    return found
+
+
+def alive(pid: int) -> bool:
+    try:
+        state = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0]
+    except OSError:
+        return False
+    return state != "Z"  # a zombie has exited; only its parent's wait is missing
+
+
+def cmdline(pid: int) -> str:
+    try:
+        return Path(f"/proc/{pid}/cmdline").read_bytes().replace(b"\0", b" ").decode()
+    except OSError:
+        return ""
+
+
+def relearn_workers() -> set[int]:
+    """This process's relearn workers (spawned; the resource tracker aside)."""
+    return {p for p in descendants(os.getpid())
+            if "spawn_main" in cmdline(p) and alive(p)}
+
+
+def sitl_mode(sitl: SitlProcess) -> tuple[FlightMode | None, bool]:
+    """The SITL's flight mode and armed state, from its HEARTBEAT on the GCS link."""
+    gcs = MavClient(sitl.gcs_port)
+    try:
+        gcs.heartbeat()
+        hb = gcs.recv("HEARTBEAT", 5.0, lambda m: m.get_srcSystem() == sitl.system_id,
+                      every=gcs.heartbeat)
+    finally:
+        gcs.close()
+    mode = next((m for m in FlightMode if m.custom_mode == hb.custom_mode), None)
+    return mode, bool(hb.base_mode & mav.MAV_MODE_FLAG_SAFETY_ARMED)
+
+
+class Heartbeats:
+    """The SITL's (mode, armed) from every HEARTBEAT on the GCS link, in a thread, while open:
+    what the vehicle did after an outside command, not only where it ended."""
+
+    def __init__(self, sitl: SitlProcess) -> None:
+        self.sitl, self.seen = sitl, []  # type: ignore[var-annotated]
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._run, daemon=True)
+
+    def __enter__(self) -> list[tuple[FlightMode | None, bool]]:
+        self._thread.start()
+        return self.seen
+
+    def __exit__(self, *_exc: object) -> None:
+        self._stop.set()
+        self._thread.join(timeout=5.0)
+
+    def _run(self) -> None:
+        gcs = MavClient(self.sitl.gcs_port)
+        try:
+            while not self._stop.is_set():
+                gcs.heartbeat()
+                try:
+                    hb = gcs.recv("HEARTBEAT", 0.3,
+                                  lambda m: m.get_srcSystem() == self.sitl.system_id)
+                except TimeoutError:
+                    continue
+                mode = next((m for m in FlightMode if m.custom_mode == hb.custom_mode), None)
+                self.seen.append((mode, bool(hb.base_mode & mav.MAV_MODE_FLAG_SAFETY_ARMED)))
+        finally:
+            gcs.close()
+
+
+def after(seen: list[tuple[FlightMode | None, bool]],
+          first: Callable[[tuple[FlightMode | None, bool]], bool]) -> list[tuple[FlightMode | None, bool]]:
+    """The heartbeats from the first meeting `first` on."""
+    k = next(i for i, hb in enumerate(seen) if first(hb))
+    return seen[k:]
+
+
+def at_mission(after_s: float, action: Callable[[], None]) -> Callable[[str], None]:
+    """A progress callback that runs `action` in a thread `after_s` wall seconds into the
+    mission (its `flying ...` stage)."""
+    def progress(line: str) -> None:
+        if line.startswith("flying"):
+            threading.Timer(after_s, action).start()
+    return progress
+
+
+def flight(sitl: SitlProcess, tmp: Path, method: str = "none", **kw: object) -> FlightConfig:
+    return FlightConfig(url=sitl.mavsdk_url, mission=load_mission(SLALOM), method=method,
+                        log_dir=tmp, time_scale=SPEED, **kw)  # type: ignore[arg-type]
+
+
+def companion_fly(sitl: SitlProcess, tmp: Path, *args: str) -> subprocess.Popen[str]:
+    return subprocess.Popen(
+        [sys.executable, "-m", "companion", "fly", str(SLALOM), "--url", sitl.mavsdk_url,
+         "--time-scale", str(SPEED), "--log", str(tmp), *args],
+        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+
+
+def until_mission(proc: subprocess.Popen[str]) -> None:
+    assert proc.stdout is not None
+    for line in proc.stdout:
+        if "flying paper-slalom" in line:
+            return
+    raise AssertionError(f"no mission: {proc.communicate(timeout=10)}")
+
+
+# ---------------------------------------------------------------- before arming
+def test_an_unwritable_log_directory_is_refused_before_connecting(tmp_path: Path) -> None:
+    blocker = tmp_path / "a-file"
+    blocker.write_text("not a directory\n")
+    start = time.monotonic()
+    res = subprocess.run([sys.executable, "-m", "companion", "fly", str(SLALOM), "--method", "none",
+                          "--url", "udpin://0.0.0.0:14589", "--log", str(blocker / "logs")],
+                         capture_output=True, text=True, timeout=60, check=False)
+    assert res.returncode == 2
+    assert f"the flight log directory {blocker / 'logs'} is not writable (ENOTDIR" in res.stderr
+    assert time.monotonic() - start < 30  # it never waited for an autopilot
+
+
+# ---------------------------------------------------------------- the companion's own failures
+async def test_the_relearn_worker_killed_mid_flight_is_restarted_and_the_flight_completes(
+        tmp_path: Path) -> None:
+    killed: list[int] = []
+
+    def kill_worker() -> None:
+        for pid in relearn_workers():
+            os.kill(pid, signal.SIGKILL)
+            killed.append(pid)
+
+    with sitl_process("--scenario", str(ROOT / "params" / "scenarios" / "f1star.yaml"),
+                      speed=SPEED, instance=40) as sitl:
+        r = await fly(flight(sitl, tmp_path, "paper"), progress=at_mission(0.8, kill_worker))
+    assert len(killed) == 1
+    assert r.ended_by == "mission"  # flown to the end action
+    assert r.relearn_workers_lost == 1
+    _, cols = read_log(r.log)
+    assert len(cols["t"]) == r.steps >= 220  # every step of the mission flown and logged
+    print(f"paper: {r.relearns} relearns around the lost worker, avg {r.avg_dev_cm:.2f} cm")
+    assert r.relearns > 0
+    assert not alive(killed[0])
+    deadline = time.monotonic() + 5.0  # the restarted worker ends after its last job
+    while relearn_workers() and time.monotonic() < deadline:  # noqa: ASYNC110 - /proc has no event
+        await asyncio.sleep(0.1)
+    assert relearn_workers() == set()
+
+
+async def test_a_full_disk_mid_flight_ends_in_hold(tmp_path: Path) -> None:
+    """The log directory takes files (the pre-arm probe passes) but the log itself is
+    /dev/full: its first flush, a second into the mission, fails with ENOSPC."""
+    logs = tmp_path / "logs"
+    logs.mkdir()
+    (logs / "vehicle_paper-slalom_none_none.csv").symlink_to("/dev/full")
+    with sitl_process(speed=SPEED, instance=41) as sitl:
+        with pytest.raises(FlightEnded) as ended:
+            await fly(flight(sitl, logs))
+        mode, armed = sitl_mode(sitl)
+    assert ended.value.kind == "failure"
+    assert ended.value.exit_code == 6
+    assert "the flight log" in str(ended.value)
+    assert "No space left on device" in str(ended.value)
+    assert str(ended.value).endswith("commanded Hold")
+    assert (mode, armed) == (FlightMode.AUTO_LOITER, True)
+
+
+async def test_a_control_task_that_dies_ends_in_hold(tmp_path: Path,
+                                                    monkeypatch: pytest.MonkeyPatch) -> None:
+    """A bug in a step (here: an exception 40 steps into the mission) is not a crash."""
+    real = Tracker.command
+    calls = {"n": 0}
+
+    def command(self: Tracker) -> Command:
+        calls["n"] += 1
+        if calls["n"] == 40:
+            raise ZeroDivisionError("a bug")
+        return real(self)
+
+    monkeypatch.setattr(Tracker, "command", command)
+    with sitl_process(speed=SPEED, instance=42) as sitl:
+        with pytest.raises(FlightEnded, match=r"the control task died: ZeroDivisionError: a bug: "
+                                              r"commanded Hold") as ended:
+            await fly(flight(sitl, tmp_path))
+        mode, armed = sitl_mode(sitl)
+    assert ended.value.exit_code == 6
+    assert (mode, armed) == (FlightMode.AUTO_LOITER, True)
+
+
+async def test_a_denied_offboard_start_is_retried_then_lands(
+        tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    """No setpoint reaches MAVSDK before start(): it refuses (NO_SETPOINT_SET) each of the
+    three attempts, and the vehicle, armed and in the air, is landed."""
+    async def no_send(self: link_module.FCLink, r: object, r_v: object,
+                      yaw_deg: float = 0.0) -> None:
+        return None
+
+    monkeypatch.setattr(link_module.FCLink, "send", no_send)
+    with sitl_process(speed=SPEED, instance=43) as sitl:
+        with pytest.raises(FlightEnded) as ended:
+            await fly(flight(sitl, tmp_path))
+        mode, _ = sitl_mode(sitl)
+    assert ended.value.kind == "takeoff"
+    assert ended.value.exit_code == 8
+    assert "offboard start failed 3 times" in str(ended.value)
+    assert str(ended.value).endswith("commanded Land")
+    assert mode == FlightMode.AUTO_LAND
+
+
+# ---------------------------------------------------------------- outside control
+async def test_an_outside_mode_change_is_obeyed_and_published(tmp_path: Path) -> None:
+    """A ground station switches to Land mid-mission (`companion fly` as a process, a real
+    broker): the companion stops streaming, commands nothing, says so, exits 4."""
+    with mosquitto(tmp_path) as broker, sitl_process(speed=SPEED, instance=44) as sitl, \
+            Heartbeats(sitl) as beats:
+        async with listening(broker.port, "meta-tracking/v1/uav44/events") as seen:
+            proc = companion_fly(sitl, tmp_path, "--method", "none", "--vehicle", "uav44",
+                                 "--mqtt", f"127.0.0.1:{broker.port}")
+            await asyncio.to_thread(until_mission, proc)
+            await asyncio.sleep(0.8)
+            gcs = MavClient(sitl.gcs_port)
+            try:
+                ack = gcs.command(sitl.system_id, mav.MAV_CMD_NAV_LAND)
+            finally:
+                gcs.close()
+            assert ack.result == mav.MAV_RESULT_ACCEPTED
+            _, err = await asyncio.to_thread(proc.communicate, timeout=30)
+            await asyncio.sleep(0.5)  # the last events reach the listener
+        await asyncio.sleep(1.0)  # would a Hold from the companion have arrived by now?
+    assert proc.returncode == 4, err
+    assert "outside control: mode LAND: streaming stopped, nothing commanded" in err
+    ended = [e for _, _, e in seen if e.get("event") == "ended"]
+    assert len(ended) == 1, seen
+    assert ended[0]["kind"] == "outside-control"
+    assert ended[0]["exit_code"] == 4
+    assert "outside control: mode LAND" in ended[0]["reason"]
+    # not fought: from Land on, the vehicle only landed and disarmed (then PX4 shows Hold)
+    landing = after(beats, lambda hb: hb[0] == FlightMode.AUTO_LAND)
+    assert all(mode == FlightMode.AUTO_LAND or not armed for mode, armed in landing), landing
+
+
+async def test_a_disarm_from_outside_stops_the_companion(tmp_path: Path) -> None:
+    def disarm() -> None:
+        gcs = MavClient(sitl.gcs_port)
+        try:
+            gcs.command(sitl.system_id, mav.MAV_CMD_COMPONENT_ARM_DISARM, 0, FORCE)
+        finally:
+            gcs.close()
+
+    with sitl_process(speed=SPEED, instance=45) as sitl, Heartbeats(sitl) as beats:
+        with pytest.raises(FlightEnded) as ended:
+            await fly(flight(sitl, tmp_path), progress=at_mission(0.8, disarm))
+        await asyncio.sleep(1.0)  # would an arm or a mode command have arrived by now?
+    assert ended.value.kind == "outside-control"
+    assert ended.value.exit_code == 4
+    assert str(ended.value) == "outside control: disarmed: streaming stopped, nothing commanded"
+    flying = after(beats, lambda hb: hb == (FlightMode.OFFBOARD, True))
+    disarmed = after(flying, lambda hb: not hb[1])
+    assert not any(armed for _, armed in disarmed), disarmed  # not re-armed, not fought
+
+
+async def test_a_hostile_setpoint_flood_off_the_path_ends_in_hold(tmp_path: Path) -> None:
+    """Another client floods the offboard port with setpoints 3 m to the side: the vehicle is
+    pulled off its path, and leaves the 1 m corridor; Hold, exit 5, never `mission done`."""
+    stop = threading.Event()
+
+    def flood() -> None:
+        enc = mav.MAVLink(None, srcSystem=200, srcComponent=190)
+        frame = bytes(mav.MAVLink_set_position_target_local_ned_message(
+            0, sitl.system_id, 1, mav.MAV_FRAME_LOCAL_NED, 2552, 0.0, 3.0, -1.0,
+            0, 0, 0, 0, 0, 0, 0, 0).pack(enc))
+        with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
+            while not stop.is_set():
+                for _ in range(20):
+                    s.sendto(frame, ("127.0.0.1", sitl.offboard_port))
+                time.sleep(0.005)
+
+    def start_flood() -> None:
+        threading.Thread(target=flood, daemon=True).start()
+
+    try:
+        with sitl_process(speed=SPEED, instance=46) as sitl:
+            with pytest.raises(FlightEnded) as ended:
+                await fly(flight(sitl, tmp_path), progress=at_mission(0.8, start_flood))
+            stop.set()
+            mode, armed = sitl_mode(sitl)
+    finally:
+        stop.set()
+    assert ended.value.kind == "corridor", ended.value
+    assert ended.value.exit_code == 5
+    assert "left the 1 m corridor about the path" in str(ended.value)
+    assert str(ended.value).endswith("commanded Hold")
+    assert (mode, armed) == (FlightMode.AUTO_LOITER, True)
+
+
+# ---------------------------------------------------------------- kill -9
+def test_kill_9_of_the_companion_leaves_no_process_behind(tmp_path: Path) -> None:
+    with sitl_process(speed=SPEED, instance=47) as sitl:
+        proc = companion_fly(sitl, tmp_path, "--method", "paper")
+        until_mission(proc)
+        below = descendants(proc.pid)
+        kinds = {p: cmdline(p) for p in below}
+        assert any("spawn_main" in c for c in kinds.values()), kinds  # the relearn worker
+        assert any("resource_tracker" in c for c in kinds.values()), kinds
+        proc.kill()
+        proc.wait(timeout=10)
+        deadline = time.monotonic() + 5.0
+        while any(alive(p) for p in below) and time.monotonic() < deadline:
+            time.sleep(0.1)
+        left = {p: kinds[p] for p in below if alive(p)}
+        mode, _ = sitl_mode(sitl)
+    assert left == {}, left
+    assert mode != FlightMode.OFFBOARD  # the autopilot's offboard-loss failsafe took over
