@@ -85,8 +85,9 @@ class FlightLimits(_Strict):
     """What `companion fly` tolerates before it ends the flight in Hold."""
 
     # m: further than this from the path (the closest point of the mission, or the transfer
-    # leg) ends the flight; above the largest deviation the faults in flight produce (under
-    # 0.3 m) and below what a hijacked or failing vehicle reaches
+    # leg) ends the flight. Above the largest deviation measured in flight (0.45 m: the slalom
+    # uncorrected under F1* on the PX4-like SITL; 0.25 m with the rule; 0.78 m once, no fault,
+    # on a machine loaded 3x its cores) and below what a hijacked vehicle reaches (3.9 m)
     corridor_m: float = Field(default=1.0, ge=0.1, le=20.0)
 
 

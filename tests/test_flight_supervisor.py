@@ -178,27 +178,37 @@ def test_an_unwritable_log_directory_is_refused_before_connecting(tmp_path: Path
 
 
 # ---------------------------------------------------------------- the companion's own failures
-async def test_the_relearn_worker_killed_mid_flight_is_restarted_and_the_flight_completes(
+async def test_the_relearn_worker_killed_mid_flight_is_replaced_and_the_flight_completes(
         tmp_path: Path) -> None:
     killed: list[int] = []
+    later: set[int] = set()  # worker pids seen after the kill
+    done = threading.Event()
 
     def kill_worker() -> None:
         for pid in relearn_workers():
             os.kill(pid, signal.SIGKILL)
             killed.append(pid)
+        while not done.wait(0.1):
+            later.update(relearn_workers())
 
     with sitl_process("--scenario", str(ROOT / "params" / "scenarios" / "f1star.yaml"),
                       speed=SPEED, instance=40) as sitl:
-        r = await fly(flight(sitl, tmp_path, "paper"), progress=at_mission(0.8, kill_worker))
+        try:
+            r = await fly(flight(sitl, tmp_path, "paper"), progress=at_mission(0.5, kill_worker))
+        finally:
+            done.set()
+    # whether the new worker is ready before the mission ends depends on the machine's load
+    # (a spawn and its imports: 2-8 s measured); that it relearns: tests/test_relearner.py
+    print(f"paper: {r.relearns} relearns around the lost worker, avg {r.avg_dev_cm:.2f} cm; "
+          f"workers after the kill: {sorted(later)}")
     assert len(killed) == 1
     assert r.ended_by == "mission"  # flown to the end action
     assert r.relearn_workers_lost == 1
     _, cols = read_log(r.log)
     assert len(cols["t"]) == r.steps >= 220  # every step of the mission flown and logged
-    print(f"paper: {r.relearns} relearns around the lost worker, avg {r.avg_dev_cm:.2f} cm")
-    assert r.relearns > 0
+    assert later - set(killed), "the worker was not replaced"
     assert not alive(killed[0])
-    deadline = time.monotonic() + 5.0  # the restarted worker ends after its last job
+    deadline = time.monotonic() + 5.0  # the new worker ends after its last job
     while relearn_workers() and time.monotonic() < deadline:  # noqa: ASYNC110 - /proc has no event
         await asyncio.sleep(0.1)
     assert relearn_workers() == set()

@@ -30,11 +30,12 @@ F1STAR = str(ROOT / "params" / "scenarios" / "f1star.yaml")
 SPEED = 3.0
 
 
-async def test_the_paper_mission_under_f1star_uncorrected_and_with_best(tmp_path: Path) -> None:
+async def test_the_paper_mission_under_f1star_uncorrected_with_the_rule_and_with_best(
+        tmp_path: Path) -> None:
     mission = load_mission(ROOT / "missions" / "paper-slalom.yaml")
     with sitl_process("--scenario", F1STAR, speed=SPEED) as sitl:
         results = {}
-        for method in ("none", "best"):
+        for method in ("none", "rule", "best"):
             cfg = FlightConfig(url=sitl.mavsdk_url, mission=mission, method=method,
                                fc_profile="px4", log_dir=tmp_path, vehicle="hummingbird",
                                fault="F1star", time_scale=SPEED)
@@ -46,6 +47,17 @@ async def test_the_paper_mission_under_f1star_uncorrected_and_with_best(tmp_path
     assert len(cols["t"]) == best.steps >= 200
     print(f"best: {best.relearns} relearns, max {best.max_dev_cm:.2f} cm")
     compare_with_the_evaluator("F1*-slalom", none.avg_dev_cm, best.avg_dev_cm)
+    rule = results["rule"]
+    assert rule.log.name == "hummingbird_paper-slalom_rule_F1star.csv"
+    assert read_log(rule.log)[0]["method"] == "rule"
+    assert rule.relearns == 0  # nothing learned: the non-learned rule
+    rows, _ = evaluate(scenarios=["F1*-slalom"], fcs=["px4"], variants=["no_predictor"], runs=2,
+                       workers=1, progress=False)
+    print(f"rule: flight {rule.avg_dev_cm:.2f} cm, evaluator no_predictor "
+          f"{rows[0].avg_dev_cm:.2f} cm")
+    # the same rule with the same tuned gains as the evaluator's row (measured 4.60 against
+    # 4.47 cm); the bound catches a different rule or gains, not the timing
+    assert 0.5 * rows[0].avg_dev_cm <= rule.avg_dev_cm <= 2.0 * rows[0].avg_dev_cm
 
 
 def compare_with_the_evaluator(scenario: str, none_cm: float, best_cm: float) -> None:

@@ -359,8 +359,10 @@ async def _mission(fc: FCLink, tracker: Tracker, flightlog: FlightLog, cfg: Flig
                     relearned = True
                 else:
                     assert relearner is not None
-                    _relearn_failed(relearner.failed(error), ground, k * dt)
+                    relearner.failed(error)
                 pending = None
+            if relearner is not None and not relearner.news.empty():
+                _relearn_news(relearner.news.get_nowait(), ground, k * dt)
             if (due and pending is None and relearner is not None and relearner.available
                     and tracker.meta_model is not None):
                 pending = relearner.submit(tracker.meta_model, tracker.relearn_job())
@@ -463,10 +465,11 @@ def _first(group: BaseExceptionGroup[BaseException]) -> BaseException:
     return group
 
 
-def _relearn_failed(why: str, ground: GroundLink | None, t: float) -> None:
-    log.warning("%s", why)
+def _relearn_news(what: str, ground: GroundLink | None, t: float) -> None:
+    """The relearn worker died or came back: logged and published, the flight flies on."""
+    log.warning("%s", what)
     if ground is not None:
-        ground.event("relearn_failed", t=t, reason=why)
+        ground.event("relearn_worker", t=t, text=what)
 
 
 def _report(ground: GroundLink, cmd: Command, p: Array, v: Array, k: int, relearned: bool,

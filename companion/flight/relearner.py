@@ -4,11 +4,12 @@ Relearning runs in its own process: k-means and the adaptation would otherwise t
 from the control loop for milliseconds at a time (setpoint jitter p99 4.8 ms at 50 Hz with a
 thread, measured). It is started and warmed before connecting, so a flight never waits on it.
 
-Its death is not the flight's: a relearn that fails (the worker killed, out of memory) is
-reported, the flight flies on with the model it has, and the worker is restarted in the
-background (at most `restarts_max` times a flight). The worker in turn watches its parent: a
-`kill -9` of the companion leaves no orphan behind (the worker exits within `PARENT_POLL_S`,
-and multiprocessing's resource tracker, which waits on a pipe the worker holds, follows).
+Its death is not the flight's: a worker that dies (killed, out of memory) is noticed within
+`WATCH_S` even between relearns, reported, and restarted in the background (at most
+`restarts_max` times a flight); meanwhile the flight flies on with the model it has. The
+worker in turn watches its parent: a `kill -9` of the companion leaves no orphan behind (the
+worker exits within `PARENT_POLL_S`, and multiprocessing's resource tracker, which waits on a
+pipe the worker holds, follows).
 """
 
 from __future__ import annotations
@@ -16,6 +17,7 @@ from __future__ import annotations
 import logging
 import multiprocessing
 import os
+import queue
 import threading
 import time
 from concurrent.futures import Future, ProcessPoolExecutor
@@ -30,6 +32,7 @@ from companion.tracker.relearn import RelearnJob
 
 log = logging.getLogger("companion.relearner")
 PARENT_POLL_S = 0.2  # how often the worker checks that its parent still lives
+WATCH_S = 0.25  # how often the companion checks that its worker still lives
 WARM_UP_TIMEOUT_S = 120.0
 
 
@@ -71,8 +74,23 @@ def _start_pool() -> tuple[ProcessPoolExecutor, int]:
     return pool, pid
 
 
+def _alive(pid: int) -> bool:
+    try:
+        with open(f"/proc/{pid}/stat") as f:
+            return f.read().rsplit(")", 1)[1].split()[0] != "Z"  # a zombie has exited
+    except FileNotFoundError:
+        return False
+    except OSError:  # no /proc here: signal 0 tells whether it exists
+        try:
+            os.kill(pid, 0)
+        except ProcessLookupError:
+            return False
+        return True
+
+
 class Relearner:
-    """`submit` a relearn (None while no worker is available); `failed` when one raised."""
+    """`submit` a relearn (None while no worker is available); `failed` when one raised.
+    What happened to the worker, in words, queues in `news` for the flight to report."""
 
     def __init__(self, restarts_max: int = 2) -> None:
         self._pool: ProcessPoolExecutor | None
@@ -80,8 +98,20 @@ class Relearner:
         self.restarts_max = restarts_max
         self.restarts = 0
         self.lost = 0  # workers that died during the flight
+        self.news: queue.SimpleQueue[str] = queue.SimpleQueue()
+        self._lock = threading.Lock()
         self._restarting: threading.Thread | None = None
-        self._closed = False
+        self._closed = threading.Event()
+        threading.Thread(target=self._watch, name="relearn-watch", daemon=True).start()
+
+    def _watch(self) -> None:
+        while not self._closed.wait(WATCH_S):
+            with self._lock:
+                pid, pool = self.pid, self._pool
+            if pool is not None and not _alive(pid):
+                with self._lock:
+                    if self._pool is pool:  # not replaced meanwhile
+                        self.news.put(self._failed(BrokenProcessPool(f"{pid} is gone")))
 
     @property
     def available(self) -> bool:
@@ -97,9 +127,13 @@ class Relearner:
             self.failed(exc)
             return None
 
-    def failed(self, exc: BaseException) -> str:
-        """A relearn raised: what happened, in words for the log and the ground. A dead worker
-        is replaced in the background; any other error leaves the worker as it is."""
+    def failed(self, exc: BaseException) -> None:
+        """A relearn raised, or the worker was found dead. A dead worker is replaced in the
+        background; any other error leaves the worker as it is."""
+        with self._lock:  # the control loop and the watch thread may both find it
+            self.news.put(self._failed(exc))
+
+    def _failed(self, exc: BaseException) -> str:
         if not isinstance(exc, BrokenProcessPool):
             return f"relearn failed: {exc!r}; flying on with the current model"
         pool, self._pool = self._pool, None
@@ -118,21 +152,32 @@ class Relearner:
                 f"restarts ({self.restarts} of {self.restarts_max})")
 
     def _restart(self) -> None:
-        try:
-            pool, pid = _start_pool()
-        except RelearnerError as exc:
-            log.warning("%s: flying on without relearning", exc)
-            return
-        if self._closed:  # the flight ended while it started
-            pool.shutdown(wait=False, cancel_futures=True)
-            return
-        self.pid, self._pool = pid, pool
-        log.info("relearn worker restarted (pid %d)", pid)
+        while True:  # a worker can die in its warm-up too: that uses a restart as well
+            try:
+                pool, pid = _start_pool()
+                break
+            except RelearnerError as exc:
+                with self._lock:
+                    if self._closed.is_set() or self.restarts >= self.restarts_max:
+                        self.news.put(f"{exc}; no restart left: flying on without relearning")
+                        return
+                    self.restarts += 1
+                    self.news.put(f"{exc}; trying again ({self.restarts} of "
+                                  f"{self.restarts_max})")
+        with self._lock:
+            if self._closed.is_set():  # the flight ended while it started
+                pool.shutdown(wait=False, cancel_futures=True)
+                return
+            self.pid, self._pool = pid, pool
+        self.news.put(f"relearn worker restarted (pid {pid})")
 
     def shutdown(self) -> None:
-        self._closed = True
-        if self._restarting is not None:
-            self._restarting.join(timeout=5.0)
-        pool, self._pool = self._pool, None
+        with self._lock:
+            self._closed.set()
+            restarting = self._restarting
+        if restarting is not None:
+            restarting.join(timeout=5.0)
+        with self._lock:
+            pool, self._pool = self._pool, None
         if pool is not None:
             pool.shutdown(wait=False, cancel_futures=True)
