@@ -213,8 +213,8 @@ async def _fly(cfg: FlightConfig, tracker: Tracker, method_name: str,
               f"{mission.takeoff_altitude_m} m")
         try:
             await fc.arm_and_take_off(mission.takeoff_altitude_m)
-            await fc.start_offboard(fc.cells.position.copy(), np.zeros(3),
-                                    period_s=dt / cfg.time_scale)
+            await fc.start_offboard(fc.cells.position.copy(), np.zeros(3),  # 0.5 s simulated
+                                    period_s=dt / cfg.time_scale, lead_s=0.5 / cfg.time_scale)
         except asyncio.CancelledError:
             if not fc.armed_by_us:
                 raise
