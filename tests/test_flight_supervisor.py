@@ -22,6 +22,7 @@ from pathlib import Path
 import pytest
 from pymavlink.dialects.v20 import common as mav
 
+from companion.cli import main
 from companion.flight import link as link_module
 from companion.flight.flightlog import read_log
 from companion.flight.fly import FlightConfig, FlightEnded, fly
@@ -165,15 +166,16 @@ def until_mission(proc: subprocess.Popen[str]) -> None:
 
 
 # ---------------------------------------------------------------- before arming
-def test_an_unwritable_log_directory_is_refused_before_connecting(tmp_path: Path) -> None:
+def test_an_unwritable_log_directory_is_refused_before_connecting(
+        tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     blocker = tmp_path / "a-file"
     blocker.write_text("not a directory\n")
     start = time.monotonic()
-    res = subprocess.run([sys.executable, "-m", "companion", "fly", str(SLALOM), "--method", "none",
-                          "--url", "udpin://0.0.0.0:14589", "--log", str(blocker / "logs")],
-                         capture_output=True, text=True, timeout=60, check=False)
-    assert res.returncode == 2
-    assert f"the flight log directory {blocker / 'logs'} is not writable (ENOTDIR" in res.stderr
+    code = main(["fly", str(SLALOM), "--method", "none", "--url", "udpin://0.0.0.0:14589",
+                 "--log", str(blocker / "logs")])
+    assert code == 2
+    err = capsys.readouterr().err
+    assert f"the flight log directory {blocker / 'logs'} is not writable (ENOTDIR" in err
     assert time.monotonic() - start < 30  # it never waited for an autopilot
 
 

@@ -244,6 +244,9 @@ async def _fly(cfg: FlightConfig, tracker: Tracker, method_name: str,
         except Exception as exc:  # anything else: the companion failed
             raise await sup.end("failure", f"{type(exc).__name__}: {exc}") from None
         stage("ended", f"{end_action} complete")
+        if ground is not None:  # as every other ending is (supervisor.py)
+            ground.event("ended", kind="completed", reason=f"{flown.ended_by}: {end_action} "
+                         "complete", exit_code=0)
     result = _result(flown.log, tracker, flown.periods, method_name, cfg.time_scale)
     return replace(result, ended_by=flown.ended_by, cpu_share=flown.cpu_share,
                    mqtt_dropped=ground.dropped if ground is not None else 0,
@@ -439,6 +442,8 @@ async def _mission(fc: FCLink, tracker: Tracker, flightlog: FlightLog, cfg: Flig
                                ("ground-commands", commands)):
                 tg.create_task(_watched(name, task()), name=name)
     except BaseExceptionGroup as group:
+        if dog.fired.done():  # it commanded Hold already: a stalled loop also starves telemetry
+            raise Breach("failure", dog.message, dog.commanded) from None
         raise _first(group) from None
     finally:
         state["done"] = True
