@@ -156,8 +156,9 @@ def test_a_dead_flight_controller_is_detected_within_2_s() -> None:
     print(f"silent {match.group(1)} s when detected; exited {detected:.2f} s after the kill")
     assert float(match.group(1)) < 2.0  # the 1.5 s link timeout, checked every 0.1 s
     # then one Land is tried (MAVSDK answers TIMEOUT after about 2 s: the FC is gone), the
-    # flight log closed and MAVSDK torn down
-    assert detected < 6.0
+    # flight log closed and MAVSDK torn down: 5.0 s measured, 6.7 s on a machine loaded 4x
+    # its cores
+    assert detected < 8.0
     assert "Land failed: land refused: TIMEOUT" in err
 
 
