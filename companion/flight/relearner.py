@@ -18,9 +18,10 @@ import logging
 import multiprocessing
 import os
 import queue
+import sys
 import threading
 import time
-from concurrent.futures import Future, ProcessPoolExecutor
+from concurrent.futures import Future, ProcessPoolExecutor, ThreadPoolExecutor
 from concurrent.futures.process import BrokenProcessPool
 
 import numpy as np
@@ -33,6 +34,7 @@ from companion.tracker.relearn import RelearnJob
 log = logging.getLogger("companion.relearner")
 PARENT_POLL_S = 0.2  # how often the worker checks that its parent still lives
 WATCH_S = 0.25  # how often the companion checks that its worker still lives
+NICE = 10  # the worker's priority: on a companion computer's few cores the control loop wins
 WARM_UP_TIMEOUT_S = 120.0
 
 
@@ -49,9 +51,9 @@ def _watch_parent(parent: int) -> None:
 
 
 def _init_worker(parent: int) -> None:
-    """Lower the worker's priority (on a companion computer's few cores the control loop must
-    win when both want the CPU) and start watching the parent."""
-    os.nice(10)
+    """Lower the worker's priority (if it was not spawned low already) and watch the parent."""
+    if os.getpriority(os.PRIO_PROCESS, 0) < NICE:
+        os.setpriority(os.PRIO_PROCESS, 0, NICE)
     threading.Thread(target=_watch_parent, args=(parent,), name="parent-watch",
                      daemon=True).start()
 
@@ -64,6 +66,22 @@ def warm_up() -> int:
 
 
 def _start_pool() -> tuple[ProcessPoolExecutor, int]:
+    """A warm worker. On Linux, priority is per thread and a child inherits its spawning
+    thread's: spawned from a thread niced first, the worker's start-up (a second of imports,
+    several on a loaded machine) already yields to the control loop. A restart mid-flight at
+    normal priority starved the loop past PX4's offboard timeout (measured, 2 cores loaded)."""
+    if sys.platform != "linux":  # elsewhere nice is per process: it would slow the companion
+        return _spawn()
+    with ThreadPoolExecutor(max_workers=1, thread_name_prefix="relearn-spawn") as ex:
+        return ex.submit(_niced_spawn).result()
+
+
+def _niced_spawn() -> tuple[ProcessPoolExecutor, int]:
+    os.setpriority(os.PRIO_PROCESS, threading.get_native_id(), NICE)  # this thread only
+    return _spawn()
+
+
+def _spawn() -> tuple[ProcessPoolExecutor, int]:
     pool = ProcessPoolExecutor(max_workers=1, mp_context=multiprocessing.get_context("spawn"),
                                initializer=_init_worker, initargs=(os.getpid(),))
     try:
