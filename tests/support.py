@@ -18,12 +18,12 @@ _instances = itertools.cycle(range(1, 10))
 @contextmanager
 def sitl_process(*args: str, speed: float = 1.0, instance: int | None = None,
                  ready_timeout: float = 120.0, extra_env: dict[str, str] | None = None,
-                 check_exit: bool = True) -> Iterator[SitlProcess]:
+                 check_exit: bool = True, mavsdk_port: int | None = None) -> Iterator[SitlProcess]:
     """Start `python -m sitl run` and wait until it listens; SIGTERM it afterwards (exit 0)."""
     i = next(_instances) if instance is None else instance
     # fc None: the SITL's own default profile, as `sitl run` without --fc
     sp = SitlProcess.start(instance=i, speed=speed, fc=None, args=args, env=extra_env,
-                           wait=False)
+                           wait=False, mavsdk_port=mavsdk_port)
     sp.wait_ready(ready_timeout)
     try:
         yield sp

@@ -17,6 +17,7 @@ import sys
 import threading
 import time
 from collections.abc import Callable
+from contextlib import AbstractContextManager
 from pathlib import Path
 
 import pytest
@@ -39,9 +40,17 @@ ROOT = Path(__file__).resolve().parents[1]
 SLALOM = ROOT / "missions" / "paper-slalom.yaml"
 SPEED = 3.0
 FORCE = 21196  # COMPONENT_ARM_DISARM param2: disarm in the air
+# MAVSDK ports of these instances (40-49) away from PX4's 14540 + i: that would be 14580-14589,
+# the offboard ports of instances 0-9 that the other tests and the benchmarks use
+MAVSDK_BASE = 15540
 
 
 # ---------------------------------------------------------------- helpers
+def own_sitl(instance: int, *args: str) -> AbstractContextManager[SitlProcess]:
+    return sitl_process(*args, speed=SPEED, instance=instance,
+                        mavsdk_port=MAVSDK_BASE + instance)
+
+
 def descendants(pid: int) -> set[int]:
     """Every process below `pid`, from /proc (psutil is not a dependency)."""
     children: dict[int, list[int]] = {}
@@ -171,7 +180,7 @@ def test_an_unwritable_log_directory_is_refused_before_connecting(
     blocker = tmp_path / "a-file"
     blocker.write_text("not a directory\n")
     start = time.monotonic()
-    code = main(["fly", str(SLALOM), "--method", "none", "--url", "udpin://0.0.0.0:14589",
+    code = main(["fly", str(SLALOM), "--method", "none", "--url", "udpin://0.0.0.0:15589",
                  "--log", str(blocker / "logs")])
     assert code == 2
     err = capsys.readouterr().err
@@ -193,8 +202,7 @@ async def test_the_relearn_worker_killed_mid_flight_is_replaced_and_the_flight_c
         while not done.wait(0.1):
             later.update(relearn_workers())
 
-    with sitl_process("--scenario", str(ROOT / "params" / "scenarios" / "f1star.yaml"),
-                      speed=SPEED, instance=40) as sitl:
+    with own_sitl(40, "--scenario", str(ROOT / "params" / "scenarios" / "f1star.yaml")) as sitl:
         try:
             r = await fly(flight(sitl, tmp_path, "paper"), progress=at_mission(0.5, kill_worker))
         finally:
@@ -222,7 +230,7 @@ async def test_a_full_disk_mid_flight_ends_in_hold(tmp_path: Path) -> None:
     logs = tmp_path / "logs"
     logs.mkdir()
     (logs / "vehicle_paper-slalom_none_none.csv").symlink_to("/dev/full")
-    with sitl_process(speed=SPEED, instance=41) as sitl:
+    with own_sitl(41) as sitl:
         with pytest.raises(FlightEnded) as ended:
             await fly(flight(sitl, logs))
         mode, armed = sitl_mode(sitl)
@@ -247,7 +255,7 @@ async def test_a_control_task_that_dies_ends_in_hold(tmp_path: Path,
         return real(self)
 
     monkeypatch.setattr(Tracker, "command", command)
-    with sitl_process(speed=SPEED, instance=42) as sitl:
+    with own_sitl(42) as sitl:
         with pytest.raises(FlightEnded, match=r"the control task died: ZeroDivisionError: a bug: "
                                               r"commanded Hold") as ended:
             await fly(flight(sitl, tmp_path))
@@ -265,7 +273,7 @@ async def test_a_denied_offboard_start_is_retried_then_lands(
         return None
 
     monkeypatch.setattr(link_module.FCLink, "send", no_send)
-    with sitl_process(speed=SPEED, instance=43) as sitl:
+    with own_sitl(43) as sitl:
         with pytest.raises(FlightEnded) as ended:
             await fly(flight(sitl, tmp_path))
         mode, _ = sitl_mode(sitl)
@@ -280,8 +288,7 @@ async def test_a_denied_offboard_start_is_retried_then_lands(
 async def test_an_outside_mode_change_is_obeyed_and_published(tmp_path: Path) -> None:
     """A ground station switches to Land mid-mission (`companion fly` as a process, a real
     broker): the companion stops streaming, commands nothing, says so, exits 4."""
-    with mosquitto(tmp_path) as broker, sitl_process(speed=SPEED, instance=44) as sitl, \
-            Heartbeats(sitl) as beats:
+    with mosquitto(tmp_path) as broker, own_sitl(44) as sitl, Heartbeats(sitl) as beats:
         async with listening(broker.port, "meta-tracking/v1/uav44/events") as seen:
             proc = companion_fly(sitl, tmp_path, "--method", "none", "--vehicle", "uav44",
                                  "--mqtt", f"127.0.0.1:{broker.port}")
@@ -316,7 +323,7 @@ async def test_a_disarm_from_outside_stops_the_companion(tmp_path: Path) -> None
         finally:
             gcs.close()
 
-    with sitl_process(speed=SPEED, instance=45) as sitl, Heartbeats(sitl) as beats:
+    with own_sitl(45) as sitl, Heartbeats(sitl) as beats:
         with pytest.raises(FlightEnded) as ended:
             await fly(flight(sitl, tmp_path), progress=at_mission(0.8, disarm))
         await asyncio.sleep(1.0)  # would an arm or a mode command have arrived by now?
@@ -348,7 +355,7 @@ async def test_a_hostile_setpoint_flood_off_the_path_ends_in_hold(tmp_path: Path
         threading.Thread(target=flood, daemon=True).start()
 
     try:
-        with sitl_process(speed=SPEED, instance=46) as sitl:
+        with own_sitl(46) as sitl:
             with pytest.raises(FlightEnded) as ended:
                 await fly(flight(sitl, tmp_path), progress=at_mission(0.8, start_flood))
             stop.set()
@@ -364,7 +371,7 @@ async def test_a_hostile_setpoint_flood_off_the_path_ends_in_hold(tmp_path: Path
 
 # ---------------------------------------------------------------- kill -9
 def test_kill_9_of_the_companion_leaves_no_process_behind(tmp_path: Path) -> None:
-    with sitl_process(speed=SPEED, instance=47) as sitl:
+    with own_sitl(47) as sitl:
         proc = companion_fly(sitl, tmp_path, "--method", "paper")
         until_mission(proc)
         below = descendants(proc.pid)

@@ -33,7 +33,8 @@ SPEED = 3.0
 async def test_the_paper_mission_under_f1star_uncorrected_with_the_rule_and_with_best(
         tmp_path: Path) -> None:
     mission = load_mission(ROOT / "missions" / "paper-slalom.yaml")
-    with sitl_process("--scenario", F1STAR, speed=SPEED, instance=48) as sitl:
+    with sitl_process("--scenario", F1STAR, speed=SPEED, instance=48,
+                      mavsdk_port=15588) as sitl:  # 14588: instance 8's offboard port
         results = {}
         for method in ("none", "rule", "best"):
             cfg = FlightConfig(url=sitl.mavsdk_url, mission=mission, method=method,

@@ -46,13 +46,16 @@ class SitlProcess:
     instance: int
     speed: float = 1.0
     output: list[str] = field(default_factory=list)  # its stdout and stderr, line by line
+    mavsdk_port: int | None = None  # where it sends offboard traffic (None: PX4's 14540 + i)
 
     @classmethod
     def start(cls, *, instance: int, speed: float = 1.0, fc: str | None = "px4",
               faults: Sequence[Fault] = (), scenario: Path | None = None,
               args: Sequence[str] = (), env: Mapping[str, str] | None = None,
-              wait: bool = True) -> SitlProcess:
-        """`sitl run --instance instance --speed speed` plus the faults and any other `args`."""
+              wait: bool = True, mavsdk_port: int | None = None) -> SitlProcess:
+        """`sitl run --instance instance --speed speed` plus the faults and any other `args`.
+        `mavsdk_port`: send the offboard link there instead of 14540 + instance (PX4's scheme
+        gives instance 40 + i the MAVSDK port of instance i's offboard link)."""
         cmd = [sys.executable, "-m", "sitl", "run", "--instance", str(instance), "--speed",
                f"{speed:g}", "--log-level", "WARNING"]
         if fc is not None:
@@ -61,10 +64,12 @@ class SitlProcess:
             cmd += ["--scenario", str(scenario)]
         for f in faults:
             cmd += ["--fault", fault_spec(f)]
+        if mavsdk_port is not None:
+            cmd += ["--offboard-remote", f"127.0.0.1:{mavsdk_port}"]
         cmd += list(args)
         proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
                                 env={**os.environ, **(env or {})})
-        s = cls(proc, instance, speed)
+        s = cls(proc, instance, speed, mavsdk_port=mavsdk_port)
         threading.Thread(target=s._pump, daemon=True).start()
         if wait:
             s.wait_ready()
@@ -86,7 +91,7 @@ class SitlProcess:
     @property
     def mavsdk_url(self) -> str:
         """Where its companion listens (PX4 SITL: it sends offboard traffic to 14540 + i)."""
-        return f"udpin://0.0.0.0:{14540 + self.instance}"
+        return f"udpin://0.0.0.0:{self.mavsdk_port or 14540 + self.instance}"
 
     @property
     def offboard_port(self) -> int:
