@@ -96,6 +96,16 @@ class Method(_Strict):
         return self.law in ("paper", "lookahead")
 
 
+class FlightLimits(_Strict):
+    """What `companion fly` tolerates before it ends the flight in Hold."""
+
+    # m: further than this from the path (the closest point of the mission, or the transfer
+    # leg) ends the flight. Above the largest deviation measured in flight (0.45 m: the slalom
+    # uncorrected under F1* on the PX4-like SITL; 0.25 m with the rule; 0.78 m once, no fault,
+    # on a machine loaded 3x its cores) and below what a hijacked vehicle reaches (3.9 m)
+    corridor_m: float = Field(default=1.0, ge=0.1, le=20.0)
+
+
 class TrackerConfig(_Strict):
     rate_hz: PositiveFloat
     support_k: PositiveInt
@@ -103,6 +113,7 @@ class TrackerConfig(_Strict):
     closest_window_s: PositiveFloat
     limits: Limits
     methods: dict[str, Method]
+    flight: FlightLimits = FlightLimits()
 
     @property
     def dt(self) -> float:
