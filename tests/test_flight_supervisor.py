@@ -19,6 +19,7 @@ import time
 from collections.abc import Callable
 from contextlib import AbstractContextManager
 from pathlib import Path
+from typing import Any
 
 import pytest
 from pymavlink.dialects.v20 import common as mav
@@ -92,15 +93,30 @@ def relearn_workers() -> set[int]:
             if "spawn_main" in cmdline(p) and alive(p)}
 
 
+_GCS: dict[int, tuple[MavClient, threading.Lock]] = {}
+
+
+def gcs_client(sitl: SitlProcess) -> tuple[MavClient, threading.Lock]:
+    """The one ground station of this SITL's GCS link, shared by the test's threads: the link
+    latches its first sender and answers only it (as PX4), so a second client hears nothing."""
+    if sitl.gcs_port not in _GCS:
+        _GCS[sitl.gcs_port] = (MavClient(sitl.gcs_port), threading.Lock())
+    return _GCS[sitl.gcs_port]
+
+
+def gcs_command(sitl: SitlProcess, command: int, *params: float) -> Any:
+    gcs, lock = gcs_client(sitl)
+    with lock:
+        return gcs.command(sitl.system_id, command, *params)
+
+
 def sitl_mode(sitl: SitlProcess) -> tuple[FlightMode | None, bool]:
     """The SITL's flight mode and armed state, from its HEARTBEAT on the GCS link."""
-    gcs = MavClient(sitl.gcs_port)
-    try:
+    gcs, lock = gcs_client(sitl)
+    with lock:
         gcs.heartbeat()
         hb = gcs.recv("HEARTBEAT", 5.0, lambda m: m.get_srcSystem() == sitl.system_id,
                       every=gcs.heartbeat)
-    finally:
-        gcs.close()
     mode = next((m for m in FlightMode if m.custom_mode == hb.custom_mode), None)
     return mode, bool(hb.base_mode & mav.MAV_MODE_FLAG_SAFETY_ARMED)
 
@@ -123,19 +139,17 @@ class Heartbeats:
         self._thread.join(timeout=5.0)
 
     def _run(self) -> None:
-        gcs = MavClient(self.sitl.gcs_port)
-        try:
-            while not self._stop.is_set():
-                gcs.heartbeat()
-                try:
+        gcs, lock = gcs_client(self.sitl)
+        while not self._stop.is_set():
+            try:
+                with lock:
+                    gcs.heartbeat()
                     hb = gcs.recv("HEARTBEAT", 0.3,
                                   lambda m: m.get_srcSystem() == self.sitl.system_id)
-                except TimeoutError:
-                    continue
-                mode = next((m for m in FlightMode if m.custom_mode == hb.custom_mode), None)
-                self.seen.append((mode, bool(hb.base_mode & mav.MAV_MODE_FLAG_SAFETY_ARMED)))
-        finally:
-            gcs.close()
+            except TimeoutError:
+                continue
+            mode = next((m for m in FlightMode if m.custom_mode == hb.custom_mode), None)
+            self.seen.append((mode, bool(hb.base_mode & mav.MAV_MODE_FLAG_SAFETY_ARMED)))
 
 
 def after(seen: list[tuple[FlightMode | None, bool]],
@@ -294,11 +308,7 @@ async def test_an_outside_mode_change_is_obeyed_and_published(tmp_path: Path) ->
                                  "--mqtt", f"127.0.0.1:{broker.port}")
             await asyncio.to_thread(until_mission, proc)
             await asyncio.sleep(0.8)
-            gcs = MavClient(sitl.gcs_port)
-            try:
-                ack = gcs.command(sitl.system_id, mav.MAV_CMD_NAV_LAND)
-            finally:
-                gcs.close()
+            ack = await asyncio.to_thread(gcs_command, sitl, mav.MAV_CMD_NAV_LAND)
             assert ack.result == mav.MAV_RESULT_ACCEPTED
             _, err = await asyncio.to_thread(proc.communicate, timeout=30)
             await asyncio.sleep(0.5)  # the last events reach the listener
@@ -317,11 +327,7 @@ async def test_an_outside_mode_change_is_obeyed_and_published(tmp_path: Path) ->
 
 async def test_a_disarm_from_outside_stops_the_companion(tmp_path: Path) -> None:
     def disarm() -> None:
-        gcs = MavClient(sitl.gcs_port)
-        try:
-            gcs.command(sitl.system_id, mav.MAV_CMD_COMPONENT_ARM_DISARM, 0, FORCE)
-        finally:
-            gcs.close()
+        gcs_command(sitl, mav.MAV_CMD_COMPONENT_ARM_DISARM, 0, FORCE)
 
     with own_sitl(45) as sitl, Heartbeats(sitl) as beats:
         with pytest.raises(FlightEnded) as ended:
