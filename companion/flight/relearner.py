@@ -14,10 +14,12 @@ pipe the worker holds, follows).
 
 from __future__ import annotations
 
+import contextlib
 import logging
 import multiprocessing
 import os
 import queue
+import signal
 import sys
 import threading
 import time
@@ -90,6 +92,15 @@ def _spawn() -> tuple[ProcessPoolExecutor, int]:
         pool.shutdown(wait=False, cancel_futures=True)
         raise RelearnerError(f"the relearn worker did not start: {exc!r}") from None
     return pool, pid
+
+
+def _stop_worker(pid: int | None) -> None:
+    """The flight is over: its relearn worker need not finish a job nobody waits for (on a
+    loaded machine a shutdown alone left it running for seconds)."""
+    if pid is None:
+        return
+    with contextlib.suppress(ProcessLookupError, PermissionError):
+        os.kill(pid, signal.SIGTERM)
 
 
 def _alive(pid: int) -> bool:
@@ -185,6 +196,7 @@ class Relearner:
         with self._lock:
             if self._closed.is_set():  # the flight ended while it started
                 pool.shutdown(wait=False, cancel_futures=True)
+                _stop_worker(pid)
                 return
             self.pid, self._pool = pid, pool
         self.news.put(f"relearn worker restarted (pid {pid})")
@@ -199,3 +211,4 @@ class Relearner:
             pool, self._pool = self._pool, None
         if pool is not None:
             pool.shutdown(wait=False, cancel_futures=True)
+            _stop_worker(self.pid)
