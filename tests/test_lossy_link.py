@@ -1,0 +1,91 @@
+"""A lossy, slow link between the companion and the autopilot (issue 13): 20 % of the datagrams
+lost and 50 ms of delay each way, through a UDP relay of the test's own. The flight completes
+or ends in a commanded safe state; never armed and left to the autopilot's failsafe."""
+
+from __future__ import annotations
+
+import heapq
+import random
+import select
+import socket
+import threading
+import time
+from pathlib import Path
+
+import pytest
+
+from companion.flight.fly import FlightConfig, FlightEnded, fly
+from companion.flight.supervisor import ENDINGS
+from companion.mission import load_mission
+from sitl.mavlink.modes import FlightMode
+from tests.test_flight_supervisor import SLALOM, SPEED, sitl_mode
+from tests.support import sitl_process
+
+INSTANCE = 49
+RELAY_IN = 15640 + INSTANCE  # where the SITL's offboard link sends (its latched partner)
+MAVSDK_PORT = 15740 + INSTANCE  # where the companion listens
+
+
+class LossyRelay(threading.Thread):
+    """SITL <-> companion, each datagram dropped with probability `loss` (seeded) or held for
+    `delay_s`, order kept. Stops when asked (bounded: at most `max_s` seconds)."""
+
+    def __init__(self, sitl_port: int, loss: float, delay_s: float, max_s: float = 120.0) -> None:
+        super().__init__(daemon=True)
+        self.sitl_port, self.loss, self.delay_s, self.max_s = sitl_port, loss, delay_s, max_s
+        self.rng = random.Random(13)
+        self.a = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)  # faces the SITL
+        self.a.bind(("127.0.0.1", RELAY_IN))
+        self.b = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)  # faces the companion
+        self.b.bind(("127.0.0.1", 0))
+        self.stop = threading.Event()
+        self.passed = self.dropped = 0
+
+    def run(self) -> None:
+        queue: list[tuple[float, int, socket.socket, bytes, tuple[str, int]]] = []
+        n, end = 0, time.monotonic() + self.max_s
+        to_sitl = ("127.0.0.1", self.sitl_port)
+        to_companion = ("127.0.0.1", MAVSDK_PORT)
+        while not self.stop.is_set() and time.monotonic() < end:
+            wait = max(0.0, min(0.01, queue[0][0] - time.monotonic())) if queue else 0.01
+            ready, _, _ = select.select([self.a, self.b], [], [], wait)
+            for sock in ready:
+                data, _ = sock.recvfrom(65535)
+                if self.rng.random() < self.loss:
+                    self.dropped += 1
+                    continue
+                out, dest = (self.b, to_companion) if sock is self.a else (self.a, to_sitl)
+                n += 1
+                heapq.heappush(queue, (time.monotonic() + self.delay_s, n, out, data, dest))
+            while queue and queue[0][0] <= time.monotonic():
+                _, _, out, data, dest = heapq.heappop(queue)
+                out.sendto(data, dest)
+                self.passed += 1
+        self.a.close()
+        self.b.close()
+
+
+@pytest.mark.parametrize(("loss", "delay_s"), [(0.2, 0.05), (0.6, 0.15)])
+async def test_a_lossy_slow_link_ends_in_a_completed_flight_or_a_safe_state(
+        tmp_path: Path, loss: float, delay_s: float) -> None:
+    with sitl_process(speed=SPEED, instance=INSTANCE, mavsdk_port=RELAY_IN) as sitl:
+        relay = LossyRelay(sitl.offboard_port, loss, delay_s)
+        relay.start()
+        cfg = FlightConfig(url=f"udpin://0.0.0.0:{MAVSDK_PORT}", mission=load_mission(SLALOM),
+                           method="none", log_dir=tmp_path, time_scale=SPEED)
+        try:
+            result = await fly(cfg)
+            ended, kind = result.ended_by, "completed"
+        except FlightEnded as exc:
+            ended, kind = str(exc), exc.kind
+        finally:
+            relay.stop.set()
+            relay.join(timeout=5.0)
+        assert relay.dropped > 0  # the link really lost datagrams
+        assert relay.passed > 100
+        # the SITL, seen from its (unimpaired) GCS link: landed or on its way, or holding
+        mode, armed = sitl_mode(sitl)
+    print(f"loss {loss:.0%}, delay {delay_s * 1e3:.0f} ms: {kind} ({ended}); relay passed "
+          f"{relay.passed}, dropped {relay.dropped}; SITL then {mode}, armed {armed}")
+    assert kind == "completed" or ENDINGS[kind].action in ("hold", "land"), (kind, ended)
+    assert not armed or mode in (FlightMode.AUTO_LAND, FlightMode.AUTO_LOITER), (mode, ended)
