@@ -18,8 +18,8 @@ from companion.flight.fly import FlightConfig, FlightEnded, fly
 from companion.flight.supervisor import ENDINGS
 from companion.mission import load_mission
 from sitl.mavlink.modes import FlightMode
-from tests.test_flight_supervisor import SLALOM, SPEED, sitl_mode
 from tests.support import sitl_process
+from tests.test_flight_supervisor import SLALOM, SPEED, sitl_mode
 
 INSTANCE = 49
 RELAY_IN = 15640 + INSTANCE  # where the SITL's offboard link sends (its latched partner)
