@@ -14,7 +14,7 @@ from pathlib import Path
 
 import pytest
 
-from companion.flight.fly import FlightConfig, FlightEnded, fly
+from companion.flight.fly import FlightConfig, FlightEnded, FlightError, fly
 from companion.flight.supervisor import ENDINGS
 from companion.mission import load_mission
 from sitl.mavlink.modes import FlightMode
@@ -78,6 +78,8 @@ async def test_a_lossy_slow_link_ends_in_a_completed_flight_or_a_safe_state(
             ended, kind = result.ended_by, "completed"
         except FlightEnded as exc:
             ended, kind = str(exc), exc.kind
+        except FlightError as exc:  # refused before arming: nothing flew
+            ended, kind = str(exc), "refused"
         finally:
             relay.stop.set()
             relay.join(timeout=5.0)
@@ -87,5 +89,68 @@ async def test_a_lossy_slow_link_ends_in_a_completed_flight_or_a_safe_state(
         mode, armed = sitl_mode(sitl)
     print(f"loss {loss:.0%}, delay {delay_s * 1e3:.0f} ms: {kind} ({ended}); relay passed "
           f"{relay.passed}, dropped {relay.dropped}; SITL then {mode}, armed {armed}")
-    assert kind == "completed" or ENDINGS[kind].action in ("hold", "land"), (kind, ended)
-    assert not armed or mode in (FlightMode.AUTO_LAND, FlightMode.AUTO_LOITER), (mode, ended)
+    if kind == "refused":
+        assert not armed, (mode, ended)
+    else:
+        assert kind == "completed" or ENDINGS[kind].action in ("hold", "land"), (kind, ended)
+        assert not armed or mode in (FlightMode.AUTO_LAND, FlightMode.AUTO_LOITER), (mode, ended)
+
+
+async def test_a_hostile_flood_while_flying_completes_close_to_clean_or_ends_in_hold(
+        tmp_path: Path) -> None:
+    """Issue 2's hostile packets, 100,000 of them at the offboard port during the mission:
+    the flight completes within 1.5 times its clean deviation, or ends in Hold; never `mission
+    done` far off the path. The flood holds force-disarm commands from another system, which an
+    autopilot without signing obeys (PX4 does): then the companion reports outside control
+    and commands nothing (signing, docs/sitl.md, is the defence)."""
+    import random as rnd  # noqa: PLC0415
+
+    from tests.test_hostile_input import hostile_packets  # noqa: PLC0415
+
+    packets = hostile_packets(rnd.Random(2), INSTANCE + 1, 100_000)
+    with sitl_process(speed=SPEED, instance=INSTANCE, mavsdk_port=MAVSDK_PORT) as sitl:
+        cfg = FlightConfig(url=f"udpin://0.0.0.0:{MAVSDK_PORT}", mission=load_mission(SLALOM),
+                           method="none", log_dir=tmp_path / "clean", time_scale=SPEED)
+        clean = await fly(cfg)
+        sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        sent = [0]
+        stop = threading.Event()
+        flooders: list[threading.Thread] = []
+
+        def flood(line: str) -> None:
+            if not line.startswith("flying"):
+                return
+
+            def run() -> None:
+                for p in packets:
+                    if stop.is_set():
+                        return
+                    sock.sendto(p, ("127.0.0.1", sitl.offboard_port))
+                    sent[0] += 1
+            flooders.append(threading.Thread(target=run, daemon=True))
+            flooders[-1].start()
+
+        hostile = FlightConfig(url=cfg.url, mission=cfg.mission, method="none",
+                               log_dir=tmp_path / "flood", time_scale=SPEED)
+        reason = ""
+        try:
+            result = await fly(hostile, progress=flood)
+            kind = "completed"
+        except FlightEnded as exc:
+            result, kind, reason = None, exc.kind, str(exc)
+        finally:
+            stop.set()
+            for t in flooders:
+                t.join(timeout=5.0)
+            sock.close()
+    print(f"clean {clean.avg_dev_cm:.2f} cm; flooded ({sent[0]} packets): {kind} {reason}"
+          + (f" {result.avg_dev_cm:.2f} cm, max {result.max_dev_cm:.2f}" if result else ""))
+    assert sent[0] > 5_000  # the flood was on before the flight ended
+    if result is not None:
+        assert result.avg_dev_cm <= 1.5 * clean.avg_dev_cm
+        assert result.max_dev_cm < 100.0  # inside the corridor all along
+    elif kind == "outside-control":
+        assert "disarmed" in reason or "mode" in reason, reason
+        assert "nothing commanded" in reason
+    else:
+        assert ENDINGS[kind].action == "hold", (kind, reason)
