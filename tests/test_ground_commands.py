@@ -384,12 +384,23 @@ async def _listening_as(port: int, topic: str, username: str,
 
 
 # ------------------------------------------------------------------------------ real flights
+_GCS: dict[int, MavClient] = {}
+
+
+def gcs_client(gcs_port: int) -> MavClient:
+    """One ground station per SITL GCS port, kept: the link latches its first sender and
+    answers only it (as PX4), so a second client would hear nothing."""
+    if gcs_port not in _GCS:
+        _GCS[gcs_port] = MavClient(gcs_port)
+    return _GCS[gcs_port]
+
+
 def landed_and_disarmed(gcs_port: int) -> bool:
     """What Land ends in, as the SITL's GCS link reports it: on the ground and disarmed (the
     SITL, as PX4, disarms COM_DISARM_LAND after touching down, then leaves Land for Hold)."""
     from pymavlink.dialects.v20 import common as mav  # noqa: PLC0415
 
-    gcs = MavClient(gcs_port)
+    gcs = gcs_client(gcs_port)
     try:
         gcs.heartbeat()
         gcs.recv("HEARTBEAT", 15.0, every=gcs.heartbeat,
@@ -397,8 +408,6 @@ def landed_and_disarmed(gcs_port: int) -> bool:
         ext = gcs.recv("EXTENDED_SYS_STATE", 5.0, every=gcs.heartbeat)
     except TimeoutError:  # still armed
         return False
-    finally:
-        gcs.close()
     return bool(ext.landed_state == mav.MAV_LANDED_STATE_ON_GROUND)
 
 
@@ -457,11 +466,8 @@ def test_a_flight_obeys_a_valid_land_after_hostile_payloads(tmp_path: Path) -> N
 
 def climbing(gcs_port: int, above_m: float) -> None:
     """Until the SITL's GCS link reports the vehicle above `above_m` (blocking)."""
-    gcs = MavClient(gcs_port)
-    try:
-        gcs.recv("LOCAL_POSITION_NED", 60.0, cond=lambda m: -m.z > above_m, every=gcs.heartbeat)
-    finally:
-        gcs.close()
+    gcs = gcs_client(gcs_port)
+    gcs.recv("LOCAL_POSITION_NED", 60.0, cond=lambda m: -m.z > above_m, every=gcs.heartbeat)
 
 
 @pytest.mark.mavlink

@@ -34,6 +34,8 @@ from companion.trajectory import Trajectory
 Array = npt.NDArray[np.float64]
 NAN3 = np.full(3, np.nan)
 MAX_LAG_STEPS = 10  # a state older than this many steps is used as if it were that old
+AGE_SMOOTHING_STEPS = 20  # the age's running mean spans about this many steps (1 s at 20 Hz)
+LAG_HYSTERESIS = 0.15  # of a step: the lag changes only when the age is clearly past a half
 
 
 @dataclass(frozen=True)
@@ -128,6 +130,7 @@ class Tracker:
         self._state_ok = False
         self._a_ok = False
         self._age = 0.0  # s, how old the last observed state was when it arrived
+        self._age_smooth: float | None = None  # s, its running mean (latency compensation)
 
     # ------------------------------------------------------------------ state
     @property
@@ -146,7 +149,7 @@ class Tracker:
         (the estimate's output delay and the link's). True when a relearn is due."""
         self._age = max(0.0, float(age_s)) if math.isfinite(age_s) else 0.0
         if self.method.latency == "compensate":
-            self._lag = min(MAX_LAG_STEPS, round(self._age / self.dt))
+            self._lag = self._lag_of(self._age)
         p, v = np.asarray(p, dtype=float).copy(), np.asarray(v, dtype=float).copy()
         self._t = float(t)
         self._state_ok = bool(np.isfinite(p).all() and np.isfinite(v).all())
@@ -185,6 +188,21 @@ class Tracker:
               and self.method.monitor.relearn and self.meta_model is not None):
             self._due = True
         return self._due
+
+    def _lag_of(self, age_s: float) -> int:
+        """Whole steps the state is old, from its age smoothed over about a second and with
+        hysteresis: in flight the age jitters with the telemetry's sampling and the link, and a
+        lag flipping between two values would pair samples with alternating setpoints. A
+        constant delay (the estimator's, the evaluator's) gives its exact step count."""
+        if self._age_smooth is None:
+            self._age_smooth = age_s
+        else:
+            self._age_smooth += (age_s - self._age_smooth) / AGE_SMOOTHING_STEPS
+        steps = self._age_smooth / self.dt
+        lag = self._lag
+        if steps > lag + 0.5 + LAG_HYSTERESIS or steps < lag - 0.5 - LAG_HYSTERESIS:
+            lag = round(steps)
+        return max(0, min(MAX_LAG_STEPS, lag))
 
     def _judge(self, miss: Array, monitor: Monitor) -> bool:
         """s(k): is the last validation prediction's miss (per axis, m) within the monitor's

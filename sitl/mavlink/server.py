@@ -309,7 +309,10 @@ class SitlServer:
             return False
         self._awake = now
         self.stalls += 1
-        stalled_s = gap * self.options.speed  # simulated seconds the vehicle's timers missed
+        # Counted in wall seconds, as a real autopilot's timer counts them: at a speed factor the
+        # companion streams in wall time too, so a hiccup of a loaded machine (0.5 s at --speed 4)
+        # must not become 2 s of lost setpoints and an offboard failsafe; a real pause still is.
+        stalled_s = gap
         datagrams, newest = 0, []
         for each in self.links.values():
             count, setpoint = each.drain((data, addr) if each is link else None)
