@@ -27,7 +27,7 @@ from tests.support import sitl_process
 pytestmark = pytest.mark.mavlink
 ROOT = Path(__file__).resolve().parents[1]
 F1STAR = str(ROOT / "params" / "scenarios" / "f1star.yaml")
-SPEED = 3.0
+SPEED = 2.0  # simulated s per wall s: at 3-4 a loaded CI machine starved COM_OF_LOSS_T (1 s simulated)
 
 
 async def test_the_paper_mission_under_f1star_uncorrected_with_the_rule_and_with_best(
@@ -228,9 +228,9 @@ async def test_smoke_each_shipped_mission_flies_and_lands(name: str, tmp_path: P
     """The paper's slalom flies above; the rest fly here with best (no fault), to the end
     action. The figure-8 crosses itself: the closest point follows the current pass."""
     mission = load_mission(ROOT / "missions" / f"{name}.yaml")
-    with sitl_process(speed=4.0) as sitl:
+    with sitl_process(speed=SPEED) as sitl:
         cfg = FlightConfig(url=sitl.mavsdk_url, mission=mission, method="best", log_dir=tmp_path,
-                           time_scale=4.0)
+                           time_scale=SPEED)
         r = await fly(cfg)
     assert r.steps >= mission.trajectory().duration / 0.05
     assert r.avg_dev_cm < 3.0, r  # no fault: PX4-like tracking plus the correction

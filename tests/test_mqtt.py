@@ -19,7 +19,7 @@ from tests.support import sitl_process
 
 pytestmark = pytest.mark.mavlink
 ROOT = Path(__file__).resolve().parents[1]
-SPEED = 3.0
+SPEED = 2.0  # simulated s per wall s: at 3-4 a loaded CI machine starved COM_OF_LOSS_T (1 s simulated)
 
 
 async def send_command(port: int, vehicle: str, command: str) -> None:
