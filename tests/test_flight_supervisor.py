@@ -363,7 +363,7 @@ async def test_a_hostile_setpoint_flood_off_the_path_ends_in_hold(tmp_path: Path
     try:
         with own_sitl(46) as sitl:
             with pytest.raises(FlightEnded) as ended:
-                await fly(flight(sitl, tmp_path), progress=at_mission(0.8, start_flood))
+                await fly(flight(sitl, tmp_path, corridor_m=1.0), progress=at_mission(0.8, start_flood))
             stop.set()
             mode, armed = sitl_mode(sitl)
     finally:
