@@ -31,6 +31,7 @@ class AutopilotClock:
             raise ValueError(f"the clock scale must be positive, got {scale}")
         self.scale = scale  # autopilot seconds per local second (a SITL's speed factor)
         self._stamps: deque[tuple[float, float]] = deque(maxlen=WINDOW)  # (local, autopilot)
+        self._fit: tuple[float, float] | None = None  # (rate, offset) from the stamps
 
     @property
     def synced(self) -> bool:
@@ -40,7 +41,11 @@ class AutopilotClock:
         """The autopilot said its time was `autopilot_s` in a message received at `local_s`."""
         if self._stamps and autopilot_s < self._stamps[-1][1]:
             self._stamps.clear()  # the autopilot rebooted (or its clock jumped back)
+            self._fit = None
         self._stamps.append((local_s, autopilot_s))
+        # fitted here, at the stamps' 10 Hz, not at every control step that asks the time
+        k = self.rate()
+        self._fit = (k, max(a - k * t for t, a in self._stamps))
 
     def rate(self) -> float:
         """Autopilot seconds per local second: fitted over the stamps, within half and twice
@@ -54,11 +59,10 @@ class AutopilotClock:
 
     def now(self, local_s: float) -> float | None:
         """The autopilot's time at local time `local_s`, None before the first stamp."""
-        if not self._stamps:
+        if self._fit is None:
             return None
-        k = self.rate()
-        # the least delayed stamp gives the offset (an NTP-style minimum filter)
-        return max(a - k * t for t, a in self._stamps) + k * local_s
+        k, offset = self._fit  # the least delayed stamp gives the offset (a minimum filter)
+        return offset + k * local_s
 
     def age(self, valid_s: float | None, local_s: float) -> float:
         """How old (autopilot seconds) a sample valid at `valid_s` is at local time `local_s`;
