@@ -356,7 +356,11 @@ async def _offboard(fc: FCLink, cfg: FlightConfig, tracker: Tracker, method_name
     flightlog = FlightLog(path, {"vehicle": cfg.vehicle, "mission": mission.name,
                                  "method": method_name, "fault": cfg.fault,
                                  "fc_profile": cfg.fc_profile, "rate_hz": f"{1 / dt:g}",
-                                 "time_scale": f"{cfg.time_scale:g}"})
+                                 "time_scale": f"{cfg.time_scale:g}",
+                                 # positions in the log are NED from home; home in the
+                                 # autopilot's local frame, m (its origin is the first fix)
+                                 "frame": "NED from home",
+                                 "home_local_ned_m": " ".join(f"{x:.3f}" for x in fc.home)})
     periods: list[float] = []
     end_action: str = mission.end_action
     ended_by = "mission"

@@ -50,7 +50,8 @@ class LinkError(RuntimeError):
 class Cells:
     """The newest value of each telemetry stream and when it arrived (time.monotonic, s)."""
 
-    position: Array = field(default_factory=lambda: np.full(3, np.nan))  # m, NED
+    position: Array = field(default_factory=lambda: np.full(3, np.nan))  # m, NED from home
+    local: Array = field(default_factory=lambda: np.full(3, np.nan))  # m, the autopilot's local NED
     velocity: Array = field(default_factory=lambda: np.full(3, np.nan))  # m/s, NED
     position_at: float = -math.inf
     armed: bool = False
@@ -99,6 +100,12 @@ class FCLink:
         self.action: ActionAsync | None = None
         self.offboard: OffboardAsync | None = None
         self.armed_by_us = False  # the arm request was accepted: from here a failure must land
+        # Where the mission frame's origin lies in the autopilot's local NED frame, m: the
+        # vehicle's position at rest before arming (home, as PX4 sets it at arming). PX4's local
+        # origin is where EKF2 first had a GNSS fix, so the ground is anywhere near z = 0
+        # (about -0.8..+0.8 m measured on PX4 SIH): missions fly relative to home, never at
+        # absolute local z. Telemetry in `cells.position` is relative to it, setpoints added to it.
+        self.home = np.zeros(3)
         self._released = False  # offboard given up to someone else: nothing is sent any more
 
     async def __aenter__(self) -> FCLink:
@@ -132,7 +139,8 @@ class FCLink:
         async def position() -> None:
             async for pv in tel.subscribe_position_velocity_ned():
                 p, v = pv.position, pv.velocity
-                c.position = np.array([p.north_m, p.east_m, p.down_m])
+                c.local = np.array([p.north_m, p.east_m, p.down_m])
+                c.position = c.local - self.home
                 c.velocity = np.array([v.north_m_s, v.east_m_s, v.down_m_s])
                 c.position_at = time.monotonic()
                 c.samples += 1
@@ -229,13 +237,37 @@ class FCLink:
         await self.wait_until("a healthy autopilot (health_all_ok)", lambda: self.cells.healthy,
                               timeout_s)
         await self.wait_until("position telemetry", lambda: self.cells.samples > 0, timeout_s)
+        await self.set_home_at_rest()
         await self._request("set takeoff altitude", self.action.set_takeoff_altitude(altitude_m))
         await self._request("arm", self.action.arm())
         self.armed_by_us = True
         await self._request("takeoff", self.action.takeoff())
-        await self.wait_until(f"the take-off to {altitude_m:.1f} m",
+        await self.wait_until(f"the take-off to {altitude_m:.1f} m above home",
                               lambda: abs(-self.cells.position[2] - altitude_m) < 0.15,
                               timeout_s)
+
+    async def set_home_at_rest(self, duration_s: float = 0.5) -> None:
+        """The mission frame's origin: the mean local position over `duration_s` (wall) at rest,
+        before arming (one sample would carry the estimate's white noise into the whole
+        flight). Refused in the air: a vehicle flying already has no ground to measure."""
+        if self.cells.in_air:
+            raise LinkError("the vehicle is in the air already: the companion arms and takes off "
+                            "itself, from the ground")
+        seen, samples = self.cells.samples, list[Array]()
+        deadline = time.monotonic() + duration_s
+        while time.monotonic() < deadline or not samples:
+            if self.cells.samples != seen:
+                seen = self.cells.samples
+                samples.append(self.cells.local.copy())
+            await asyncio.sleep(0.005)
+            if time.monotonic() > deadline + 5.0:
+                raise LinkError("no position telemetry at rest to set home from")
+        home = np.mean(samples, axis=0)
+        if not np.all(np.isfinite(home)):
+            raise LinkError(f"the position at rest is not finite ({home}): no home")
+        self.home = home
+        self.cells.position = self.cells.local - home
+        log.info("home (the mission frame's origin) at local NED %s m", np.round(home, 3))
 
     async def start_offboard(self, r: Array, r_v: Array, period_s: float, lead_s: float = 0.5,
                              attempts: int = 3, confirm_s: float = 3.0) -> None:
@@ -274,6 +306,7 @@ class FCLink:
         if self._released:
             return
         assert self.offboard is not None
+        r = r + self.home  # the mission frame to the autopilot's local frame
         self.offboard._plugin.set_position_velocity_ned(
             PositionNedYaw(float(r[0]), float(r[1]), float(r[2]), yaw_deg),
             VelocityNedYaw(float(r_v[0]), float(r_v[1]), float(r_v[2]), yaw_deg))
