@@ -169,6 +169,23 @@ def build_parser() -> argparse.ArgumentParser:
     rp.add_argument("log", type=Path)
     rp.add_argument("--out", type=Path, help="PNG (default: next to the log)")
 
+    pc = sub.add_parser("px4-compare", help="the sim-to-real gap: the same missions, methods and "
+                        "faults flown on PX4 SIH and on our SITL, scored on each one's ground truth",
+                        formatter_class=argparse.ArgumentDefaultsHelpFormatter)
+    pc.add_argument("--autopilots", default="px4-stock,px4-rtk,sitl",
+                    help="px4-stock (PX4's GNSS), px4-rtk (RTK-grade GNSS), sitl (ours)")
+    pc.add_argument("--conditions", default="all",
+                    help="'all' or a |-separated list of condition names (docs/px4.md)")
+    pc.add_argument("--methods", default="none,paper,rule,best")
+    pc.add_argument("--runs", type=int, default=3, help="flights per cell (the median is shown)")
+    pc.add_argument("--mission", default="missions/paper-slalom.yaml")
+    pc.add_argument("--instance", type=int, default=0, help="PX4 and SITL instance (0..9)")
+    pc.add_argument("--px4-sih", type=Path, help="the px4-sih script (default: $PX4_SIH, else "
+                    "shared/px4-sih/px4-sih beside a parent folder)")
+    pc.add_argument("--sitl-args", default="", help="more `sitl run` arguments, e.g. "
+                    "'--estimate vision'")
+    pc.add_argument("--out", type=Path, default=Path("out/px4-compare.md"))
+
     m = sub.add_parser("models", help="rebuild the shipped models (params/models.yaml)")
     m.add_argument("action", choices=["rebuild", "list"])
     m.add_argument("--only", help="comma-separated model names")
@@ -459,13 +476,43 @@ def _flight_report(args: argparse.Namespace) -> int:
     return 0
 
 
+def _px4_compare(args: argparse.Namespace) -> int:
+    import shlex
+
+    from companion.evaluation.px4compare import AUTOPILOTS, CONDITIONS, METHODS, compare, table
+    from companion.flight.px4sih import find_px4_sih
+
+    autopilots = args.autopilots.split(",")
+    conditions = list(CONDITIONS) if args.conditions == "all" else args.conditions.split("|")
+    methods = args.methods.split(",")
+    for given, known, what in ((autopilots, AUTOPILOTS, "autopilot"),
+                               (conditions, list(CONDITIONS), "condition"),
+                               (methods, METHODS, "method")):
+        unknown = [g for g in given if g not in known]
+        if unknown:
+            raise ValueError(f"unknown {what} {unknown[0]!r}: one of {', '.join(known)}")
+    if args.runs < 1:
+        raise ValueError(f"--runs must be at least 1, got {args.runs}")
+    flights = compare(autopilots, conditions, methods, args.runs, Path(args.mission),
+                      args.instance, args.px4_sih or find_px4_sih(), shlex.split(args.sitl_args))
+    text = (f"Mission {args.mission}, {args.runs} flight(s) per cell (medians); deviations in "
+            "cm from the mission's path, on the ground truth and on the estimate the companion "
+            "flew on.\n\n" + table(flights, autopilots) + "\n")
+    args.out.parent.mkdir(parents=True, exist_ok=True)
+    args.out.write_text(text)
+    print(text)
+    print(f"companion: wrote {args.out}")
+    return 0
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     logging.basicConfig(level=args.log_level, stream=sys.stderr,
                         format="%(asctime)s %(levelname)s %(name)s: %(message)s")
     handlers = {"dataset": _dataset, "train": _train, "predict-report": _report, "models": _models,
                 "eval": _eval, "sweep": _sweep, "tune": _tune, "mission": _mission, "fly": _fly,
-                "fleet": _fleet, "command": _command, "demo": _demo, "report": _flight_report}
+                "fleet": _fleet, "command": _command, "demo": _demo, "report": _flight_report,
+                "px4-compare": _px4_compare}
     try:
         return handlers[args.command](args)
     except ModuleNotFoundError as exc:

@@ -64,6 +64,9 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--estimate-seed", type=int, help="the estimate's noise stream (default: "
                      "the instance number)")
     run.add_argument("--tlog", type=Path, help="record every MAVLink packet in and out here")
+    run.add_argument("--truth-log", type=Path, metavar="CSV",
+                     help="write the ground truth beside the estimate here, per commander period "
+                          "(as PX4 SIH's ULog holds vehicle_local_position_groundtruth)")
     run.add_argument("--bind", default="0.0.0.0", help="address to listen on (default 0.0.0.0)")
     run.add_argument("--offboard-port", type=_port, help="offboard link local port (14580+i)")
     run.add_argument("--offboard-remote", type=_address, metavar="HOST:PORT",
@@ -177,7 +180,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         options = ServerOptions(
             instance=args.instance, speed=args.speed, fc=args.fc, vehicle=args.vehicle,
-            faults=_faults(args.fault, args.scenario), tlog=args.tlog, bind=args.bind,
+            faults=_faults(args.fault, args.scenario), tlog=args.tlog, truth_log=args.truth_log,
+            bind=args.bind,
             offboard_port=args.offboard_port, offboard_remote=args.offboard_remote,
             gcs_port=args.gcs_port, gcs_remote=args.gcs_remote,
             offboard_partner=args.offboard_partner, gcs_partner=args.gcs_partner,

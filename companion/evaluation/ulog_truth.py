@@ -48,8 +48,24 @@ class TruthScore:
     est_error_p50_cm: float  # |estimate - truth|, both from home, over the mission
     est_error_max_cm: float
     climbed_m: float  # the truth's highest point above its rest: a phantom take-off shows ~0
-    lag_s: float  # the companion's wall clock minus PX4's boot clock at the best alignment
+    lag_s: float  # the companion's clock minus the autopilot's boot clock, best aligned
     align_rms_cm: float  # the companion's positions against the ULog's estimate, aligned
+
+
+def load_track(path: Path) -> UlogTrack:
+    """The estimate and the truth from a PX4 ULog (.ulg) or our SITL's `--truth-log` (.csv)."""
+    return load_truth_csv(path) if path.suffix == ".csv" else load_ulog(path)
+
+
+def load_truth_csv(path: Path) -> UlogTrack:
+    """Our SITL's truth log (sitl/mavlink/truthlog.py)."""
+    try:
+        rows = np.loadtxt(path, delimiter=",", skiprows=1, ndmin=2)
+    except (OSError, ValueError) as exc:
+        raise UlogError(f"{path}: not a readable truth log ({exc})") from None
+    if rows.shape[1] != 7 or len(rows) < 2:
+        raise UlogError(f"{path}: expected 7 columns and rows, got {rows.shape}")
+    return UlogTrack(rows[:, 0], rows[:, 1:4], rows[:, 0], rows[:, 4:7])
 
 
 def load_ulog(path: Path) -> UlogTrack:
@@ -82,22 +98,22 @@ def _interp(t: Array, ts: Array, xs: Array) -> Array:
     return np.stack([np.interp(t, ts, xs[:, j]) for j in range(3)], axis=1)
 
 
-def align(track: UlogTrack, wall_s: Array, p: Array, home: Array) -> tuple[float, float]:
-    """The offset (s) such that the ULog's estimate at wall_s - offset, from home, matches the
+def align(track: UlogTrack, clock_s: Array, p: Array, home: Array) -> tuple[float, float]:
+    """The offset (s) such that the ULog's estimate at clock_s - offset, from home, matches the
     companion's positions p best (least squares; coarse 50 ms grid, then 5 ms), and the RMS
     residual there (m)."""
     est = track.est - home
     span = track.t_est[-1] - track.t_est[0]
-    if span <= wall_s[-1] - wall_s[0]:
+    if span <= clock_s[-1] - clock_s[0]:
         raise UlogError("the ULog is shorter than the flight log: not the same flight")
 
     def cost(offsets: Array) -> Array:
         out = np.empty(len(offsets))
         for i, off in enumerate(offsets):
-            out[i] = np.mean(np.sum((_interp(wall_s - off, track.t_est, est) - p) ** 2, axis=1))
+            out[i] = np.mean(np.sum((_interp(clock_s - off, track.t_est, est) - p) ** 2, axis=1))
         return out
 
-    lo, hi = wall_s[0] - track.t_est[-1], wall_s[0] - track.t_est[0]
+    lo, hi = clock_s[0] - track.t_est[-1], clock_s[0] - track.t_est[0]
     coarse = np.arange(max(lo, -MAX_LAG_S - span), hi, 0.05)
     best = coarse[int(np.argmin(cost(coarse)))]
     fine = np.arange(best - 0.06, best + 0.06, 0.005)
@@ -106,20 +122,21 @@ def align(track: UlogTrack, wall_s: Array, p: Array, home: Array) -> tuple[float
     return float(fine[i]), float(np.sqrt(costs[i]))
 
 
-def score_on_truth(track: UlogTrack, traj: Trajectory, wall_s: Array, p: Array,
+def score_on_truth(track: UlogTrack, traj: Trajectory, clock_s: Array, p: Array,
                    home: Array) -> TruthScore:
-    """The companion's mission rows (wall_s, p from home) scored on the ULog's truth."""
+    """The companion's mission rows scored on the truth: p from home, at clock_s (the log's
+    wall_s times its time_scale: the autopilot's seconds, whose origin alignment finds)."""
     ok = np.isfinite(p).all(axis=1)
-    wall_s, p = wall_s[ok], p[ok]
+    clock_s, p = clock_s[ok], p[ok]
     if len(p) < 10:
         raise UlogError(f"{len(p)} usable rows in the flight log: nothing to score")
-    lag, rms = align(track, wall_s, p, home)
+    lag, rms = align(track, clock_s, p, home)
     if rms > MAX_ALIGN_RMS_M:
         raise UlogError(f"the flight log matches the ULog's estimate only to {100 * rms:.0f} cm "
                         "RMS at best: not the same flight")
     rest = track.truth[0]  # SIH starts at rest on the ground, before any arming
-    truth = _interp(wall_s - lag, track.t_truth, track.truth) - rest
-    est = _interp(wall_s - lag, track.t_est, track.est) - home
+    truth = _interp(clock_s - lag, track.t_truth, track.truth) - rest
+    est = _interp(clock_s - lag, track.t_est, track.est) - home
     dev = path_deviation(traj, truth)
     err = np.linalg.norm(est - truth, axis=1)
     climbed = float(-(track.truth[:, 2] - rest[2]).min())

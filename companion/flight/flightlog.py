@@ -20,6 +20,8 @@ File name: `<vehicle>_<mission>_<method>_<fault>.csv`. Header lines start with `
   latency_ms   from the arrival of the telemetry sample used to the setpoint handed to MAVSDK
   age_ms       how old the sample was at the step, autopilot ms (its time stamp against the
                autopilot's clock, companion/flight/clock.py; 0 where unknown)
+  fc_time_s    s, the autopilot's boot time the sample was valid at (LOCAL_POSITION_NED's
+               time_boot_ms; empty where unknown): the clock a ULog's ground truth is read on
 """
 
 from __future__ import annotations
@@ -39,7 +41,8 @@ from companion.tracker import Command
 Array = npt.NDArray[np.float64]
 VECTORS = ("p", "v", "pd", "vd", "r", "rv", "pred", "val", "d")
 COLUMNS = ["t", "wall_s", *[f"{n}_{a}" for n in VECTORS for a in "xyz"], "valid", "relearn",
-           "fallback", "phase", "step_ms", "late_ms", "latency_ms", "age_ms"]
+           "fallback", "phase", "step_ms", "late_ms", "latency_ms", "age_ms",
+           "fc_time_s"]
 
 
 def log_name(vehicle: str, mission: str, method: str, fault: str) -> str:
@@ -61,7 +64,8 @@ class FlightLog:
         self.rows = 0
 
     def step(self, cmd: Command, p: Array, v: Array, *, relearned: bool, step_ms: float,
-             late_ms: float, latency_ms: float, age_ms: float = 0.0) -> None:
+             late_ms: float, latency_ms: float, age_ms: float = 0.0,
+             fc_time_s: float | None = None) -> None:
         def vec(a: Array) -> list[str]:
             return ["" if not math.isfinite(x) else f"{x:.5f}" for x in a]
 
@@ -70,7 +74,7 @@ class FlightLog:
             *vec(cmd.p_d), *vec(cmd.v_d), *vec(cmd.r), *vec(cmd.r_v), *vec(cmd.prediction),
             *vec(cmd.validation), *vec(cmd.d), "" if cmd.valid is None else int(cmd.valid),
             int(relearned), int(cmd.fallback), cmd.phase, f"{step_ms:.3f}", f"{late_ms:.3f}",
-            f"{latency_ms:.3f}", f"{age_ms:.1f}"])
+            f"{latency_ms:.3f}", f"{age_ms:.1f}", "" if fc_time_s is None else f"{fc_time_s:.3f}"])
         self.rows += 1
 
     def close(self) -> None:

@@ -405,7 +405,7 @@ async def _mission(fc: FCLink, tracker: Tracker, flightlog: FlightLog, cfg: Flig
             late_ms = (time.monotonic() - deadline) * 1e3
             state["last_tick"] = time.monotonic()
             p, v = fc.cells.position.copy(), fc.cells.velocity.copy()
-            sample_at = fc.cells.position_at
+            sample_at, valid_s = fc.cells.position_at, fc.cells.position_valid_s
             begin = time.perf_counter()
             age_s = fc.sample_age_s()  # the estimate's delay and the link's, autopilot seconds
             due = tracker.observe(k * dt, p, v, age_s)
@@ -434,7 +434,8 @@ async def _mission(fc: FCLink, tracker: Tracker, flightlog: FlightLog, cfg: Flig
             last_send = now
             try:
                 flightlog.step(cmd, p, v, relearned=relearned, step_ms=step_ms,
-                               late_ms=late_ms, latency_ms=latency_ms, age_ms=1e3 * age_s)
+                               late_ms=late_ms, latency_ms=latency_ms, age_ms=1e3 * age_s,
+                               fc_time_s=valid_s)
             except OSError as exc:  # a full disk, a failing card: the flight cannot be recorded
                 raise Breach("failure", f"the flight log {flightlog.path} failed: {exc}") from None
             if ground is not None:

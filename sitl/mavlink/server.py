@@ -28,6 +28,7 @@ from sitl.mavlink.params import load_param_table
 from sitl.mavlink.signing import SigningKey
 from sitl.mavlink.telemetry import STREAMABLE, StreamSchedule, Telemetry
 from sitl.mavlink.tlog import TlogWriter
+from sitl.mavlink.truthlog import TruthLog
 from sitl.vehicle import load_vehicle
 
 log = logging.getLogger(__name__)
@@ -62,6 +63,7 @@ class ServerOptions:
     vehicle: str = "hummingbird"
     faults: Sequence[Fault] = ()
     tlog: Path | None = None
+    truth_log: Path | None = None  # the ground truth beside the estimate (truthlog.py)
     bind: str = "0.0.0.0"
     offboard_port: int | None = None  # default 14580 + instance
     offboard_remote: Address | None = None  # default 127.0.0.1:14540 + instance
@@ -156,6 +158,7 @@ class SitlServer:
                                    o.instance)
         self.dispatcher = Dispatcher(self)
         self.tlog = TlogWriter(o.tlog) if o.tlog is not None else None
+        self.truth_log = TruthLog(o.truth_log) if o.truth_log is not None else None
         self.signing = SigningKey(o.signing_key)  # one key for both links, as PX4
         self.links: dict[str, Link] = {}
         self.stalls = 0  # times the process was found to have stood still
@@ -243,6 +246,8 @@ class SitlServer:
             link.close()
         if self.tlog is not None:
             self.tlog.close()
+        if self.truth_log is not None:
+            self.truth_log.close()
 
     # ------------------------------------------------------------------ the two clocks
     async def _heartbeats(self, stop: asyncio.Event) -> None:
@@ -347,6 +352,8 @@ class SitlServer:
             self.commander.disarm(force=True, reason="emulator fault")
             self.engine.reset_on_ground(self.commander.home)
         t = self.engine.t
+        if self.truth_log is not None:
+            self.truth_log.write(t, self.engine.sensed_position[0], self.engine.position[0])
         home = self.commander.home_changed
         self.commander.home_changed = False
         for link in self.links.values():

@@ -1,0 +1,244 @@
+"""The sim-to-real gap: the same missions, methods and faults flown by the unchanged companion
+(`companion fly`, a subprocess) on PX4 SIH and on our SITL, scored on each one's ground truth.
+
+Every flight: boot the autopilot, set the condition's "before take-off" parameters over the GCS
+link, fly, set its "from the mission's start" parameters when the companion says it is flying,
+stop the autopilot, then score the companion's log against the truth (PX4: the ULog; our SITL:
+its --truth-log) and against the estimate it flew on. A flight whose truth never climbed (PX4
+SIH's rare phantom take-off: EKF2 believes it flew, the vehicle stayed down) is flown again.
+"""
+
+from __future__ import annotations
+
+import statistics
+import subprocess
+import sys
+import tempfile
+import threading
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from companion.evaluation.metrics import path_deviation
+from companion.evaluation.ulog_truth import TruthScore, UlogError, load_track, newest_ulog, score_on_truth
+from companion.flight.flightlog import read_log
+from companion.flight.px4sih import RTK_GNSS, GroundStation, Px4Sih, Px4SihError
+from companion.flight.sitlproc import SitlProcess
+from companion.mission import load_mission
+
+PHANTOM_M = 0.5  # m: a truth that climbed less than this never took off
+TRIES = 3
+SITL_SPEED = 1.0  # real time, as PX4 SIH: at 2x a loaded machine starved its 1 s offboard timeout
+
+
+@dataclass(frozen=True)
+class Condition:
+    """A fault as each autopilot offers it. `rotor_efficiency` on rotor 3 (PX4 index 2): PX4
+    scales CA_ROTOR2_CT by 1/efficiency (the allocator over-estimates the rotor: to the
+    controller a rotor at that efficiency), our SITL sets SIM_THR_EFF3. `imu_x_deg`:
+    SENS_BOARD_X_OFF on both (a rotated IMU as the estimator sees it)."""
+
+    name: str
+    rotor_efficiency: float = 1.0
+    imu_x_deg: float = 0.0
+    at_mission_start: bool = True  # else set before take-off
+
+    def params(self, autopilot: str, read: Callable[[str], float]) -> dict[str, float]:
+        out: dict[str, float] = {}
+        if self.rotor_efficiency != 1.0:
+            if autopilot.startswith("px4"):
+                out["CA_ROTOR2_CT"] = read("CA_ROTOR2_CT") / self.rotor_efficiency
+            else:
+                out["SIM_THR_EFF3"] = self.rotor_efficiency
+        if self.imu_x_deg:
+            out["SENS_BOARD_X_OFF"] = self.imu_x_deg
+        return out
+
+
+CONDITIONS = {c.name: c for c in (
+    Condition("no fault"),
+    Condition("rotor 3 at 70 %, from the mission's start", rotor_efficiency=0.7),
+    Condition("rotor 3 at 70 %, set before take-off", rotor_efficiency=0.7,
+              at_mission_start=False),
+    Condition("IMU rotated -8 deg, from the mission's start", imu_x_deg=-8.0),
+)}
+AUTOPILOTS = ("px4-stock", "px4-rtk", "sitl")
+METHODS = ("none", "paper", "rule", "best")
+
+
+@dataclass(frozen=True)
+class Flight:
+    autopilot: str
+    condition: str
+    method: str
+    truth: TruthScore
+    est_avg_dev_cm: float
+    est_max_dev_cm: float
+    relearns: int
+    home_z_m: float  # where home lay in the autopilot's local frame
+
+
+@dataclass
+class Autopilot:
+    """One boot of PX4 SIH or of our SITL, for one flight."""
+
+    kind: str
+    work: Path
+    instance: int
+    px4_script: Path | None
+    sitl_args: Sequence[str] = ()
+    _px4: Px4Sih | None = None
+    _sitl: SitlProcess | None = None
+    booted: int = field(default=0)
+
+    def start(self) -> None:
+        if self.kind.startswith("px4"):
+            if self.px4_script is None:
+                raise Px4SihError("PX4 SIH not found: give --px4-sih or set PX4_SIH")
+            self._px4 = Px4Sih(self.px4_script, self.instance, self.work / "px4-sih")
+            self._px4.start(fresh=self.booted == 0)  # parameters kept after the first boot
+        else:
+            self._sitl = SitlProcess.start(
+                instance=self.instance, speed=SITL_SPEED, fc="px4",
+                args=["--truth-log", str(self.truth_csv), *self.sitl_args])
+        self.booted += 1
+
+    @property
+    def truth_csv(self) -> Path:
+        return self.work / f"truth-{self.booted}.csv"
+
+    @property
+    def url(self) -> str:
+        return (self._px4 or self._sitl).mavsdk_url  # type: ignore[union-attr]
+
+    @property
+    def time_scale(self) -> float:
+        return 1.0 if self._px4 is not None else SITL_SPEED
+
+    def ground(self) -> GroundStation:
+        target = self._px4 or self._sitl
+        assert target is not None
+        return GroundStation(target.gcs_port, target.system_id)
+
+    def stop(self) -> Path:
+        """Stop it; the file that holds this boot's truth."""
+        if self._px4 is not None:
+            self._px4.stop()
+            return newest_ulog(self._px4.log_dir)
+        assert self._sitl is not None
+        self._sitl.stop()
+        return self.work / f"truth-{self.booted - 1}.csv"
+
+
+def fly_once(ap: Autopilot, condition: Condition, method: str, mission: Path,
+             log_dir: Path) -> tuple[Path, Path]:
+    """One boot, one `companion fly`: its log and the truth file."""
+    ap.start()
+    try:
+        with ap.ground() as gcs:
+            before = dict(RTK_GNSS) if ap.kind == "px4-rtk" else {}
+            fault = condition.params(ap.kind, gcs.get)
+            if not condition.at_mission_start:
+                before.update(fault)
+            if before:
+                gcs.set(before)
+            cmd = [sys.executable, "-m", "companion", "fly", str(mission), "--url", ap.url,
+                   "--fc-profile", "px4", "--method", method, "--log", str(log_dir),
+                   "--time-scale", f"{ap.time_scale:g}"]
+            proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
+                                    text=True)
+            assert proc.stdout is not None
+            output = []
+            for line in proc.stdout:
+                output.append(line)
+                if condition.at_mission_start and fault and line.startswith("companion: flying"):
+                    threading.Thread(target=gcs.set, args=(fault,), daemon=True).start()
+            code = proc.wait()
+        if code != 0:
+            raise RuntimeError(f"companion fly exited {code}:\n{''.join(output[-8:])}")
+    finally:
+        truth = ap.stop()
+    logs = sorted(log_dir.glob(f"*_{method}_*.csv"), key=lambda f: f.stat().st_mtime)
+    return logs[-1], truth
+
+
+def score_flight(log: Path, truth_file: Path, mission: Path) -> tuple[TruthScore, float, float,
+                                                                      int, float]:
+    meta, cols = read_log(log)
+    p = np.stack([cols["p_x"], cols["p_y"], cols["p_z"]], axis=1)
+    home = np.array([float(x) for x in meta["home_local_ned_m"].split()])
+    traj = load_mission(mission).trajectory()
+    # the autopilot's own stamp of each sample where it sent one (our SITL's simulated seconds
+    # do not follow the wall clock on a loaded machine); else the wall clock, scaled
+    clock = cols["fc_time_s"]
+    if not np.isfinite(clock).all():
+        clock = cols["wall_s"] * float(meta.get("time_scale", "1"))
+    truth = score_on_truth(load_track(truth_file), traj, clock, p, home)
+    ok = np.isfinite(p).all(axis=1)
+    dev = path_deviation(traj, p[ok])
+    return (truth, 100 * float(dev.mean()), 100 * float(dev.max()),
+            int(np.nansum(cols["relearn"])), float(home[2]))
+
+
+def compare(autopilots: Sequence[str], conditions: Sequence[str], methods: Sequence[str],
+            runs: int, mission: Path, instance: int, px4_script: Path | None,
+            sitl_args: Sequence[str] = (), say: Callable[[str], None] = print) -> list[Flight]:
+    flights: list[Flight] = []
+    with tempfile.TemporaryDirectory(prefix="px4-compare-") as tmp:
+        for kind in autopilots:
+            ap = Autopilot(kind, Path(tmp) / kind, instance, px4_script, sitl_args)
+            for cname in conditions:
+                for method in methods:
+                    for run in range(runs):
+                        flights.append(_believed(ap, CONDITIONS[cname], method, mission,
+                                                 Path(tmp) / kind / f"{len(flights)}-{run}", say))
+    return flights
+
+
+def _believed(ap: Autopilot, condition: Condition, method: str, mission: Path, work: Path,
+              say: Callable[[str], None]) -> Flight:
+    why = ""
+    for attempt in range(TRIES):
+        log, truth_file = fly_once(ap, condition, method, mission, work / str(attempt))
+        try:
+            truth, est, est_max, relearns, home_z = score_flight(log, truth_file, mission)
+        except UlogError as exc:
+            why = str(exc)
+            say(f"{ap.kind} / {condition.name} / {method}: not scored ({exc}); again")
+            continue
+        if truth.climbed_m < PHANTOM_M:
+            why = f"the truth climbed {truth.climbed_m:.2f} m (a phantom take-off)"
+            say(f"{ap.kind} / {condition.name} / {method}: {why}; again")
+            continue
+        flight = Flight(ap.kind, condition.name, method, truth, est, est_max, relearns, home_z)
+        say(f"{ap.kind} / {condition.name} / {method}: truth {truth.avg_dev_cm:.1f} / "
+            f"{truth.max_dev_cm:.1f} cm, estimate {est:.1f} / {est_max:.1f} cm, {relearns} "
+            f"relearns, home z {home_z:+.2f} m")
+        return flight
+    raise RuntimeError(f"{ap.kind} / {condition.name} / {method}: {TRIES} flights not believed "
+                       f"(last: {why})")
+
+
+def table(flights: Sequence[Flight], autopilots: Sequence[str]) -> str:
+    """Markdown: per condition and method, per autopilot, the median over runs of the truth's
+    average / max deviation (cm), the estimate's average (cm) and the relearns."""
+    head = "| condition | method | " + " | ".join(
+        f"{a} truth avg / max | {a} est avg | {a} relearns" for a in autopilots) + " |"
+    lines = [head, "|" + "---|" * (2 + 3 * len(autopilots))]
+    keys = dict.fromkeys((f.condition, f.method) for f in flights)
+    for cond, method in keys:
+        cells = []
+        for a in autopilots:
+            got = [f for f in flights if (f.condition, f.method, f.autopilot) == (cond, method, a)]
+            if not got:
+                cells += ["", "", ""]
+                continue
+            med = statistics.median
+            cells += [f"{med(f.truth.avg_dev_cm for f in got):.1f} / "
+                      f"{med(f.truth.max_dev_cm for f in got):.1f}",
+                      f"{med(f.est_avg_dev_cm for f in got):.1f}",
+                      f"{med(f.relearns for f in got):g}"]
+        lines.append(f"| {cond} | {method} | " + " | ".join(cells) + " |")
+    return "\n".join(lines)
