@@ -159,11 +159,18 @@ def build_parser() -> argparse.ArgumentParser:
                     "its vehicle id")
     fl.add_argument("--mqtt-prefix", default="meta-tracking", help="topic prefix")
 
-    dm = sub.add_parser("demo", help="the main job: the bundled SITL under F1*, the paper's "
-                        "mission flown uncorrected, with the paper's method, with the "
-                        "non-learned rule and with best")
+    dm = sub.add_parser("demo", help="the main job: the bundled SITL under a fault (F1*: rotor "
+                        "3 at 70 %% thrust), the paper's mission flown uncorrected, with the "
+                        "paper's method, with the non-learned rule and with best")
     dm.add_argument("--out", type=Path, default=Path("out/demo"))
     dm.add_argument("--speed", type=float, default=3.0, help="SITL speed factor")
+    dm.add_argument("--instance", type=int, default=7, help="SITL instance (PX4 SITL ports: "
+                    "MAVSDK on 14540+i; default 7, away from a real SITL's 0)")
+    dm.add_argument("--scenario", default="f1star", help="fault scenario: a short name from "
+                    "params/scenarios/ (f1star, f2star-midflight, ...: a wrong one lists them) "
+                    "or a scenario file (default f1star)")
+    dm.add_argument("--methods", default="none,paper,rule,best",
+                    help="comma-separated methods to fly, in order (default none,paper,rule,best)")
 
     rp = sub.add_parser("report", help="a summary and the paper's kind of figures from a flight log")
     rp.add_argument("log", type=Path)
@@ -445,16 +452,19 @@ def _fleet(args: argparse.Namespace) -> int:
 def _demo(args: argparse.Namespace) -> int:
     from companion.flight.demo import demo
 
-    demo(args.out, speed=args.speed)
+    demo(args.out, speed=args.speed, instance=args.instance, scenario=args.scenario,
+         methods=[m.strip() for m in args.methods.split(",") if m.strip()])
     return 0
 
 
 def _flight_report(args: argparse.Namespace) -> int:
-    from companion.flight.report import summary, write_report
+    from companion.flight.report import LEGEND, summary, write_report
 
     out = write_report(args.log, args.out or args.log.with_suffix(".png"))
     for k, v in summary(args.log).items():
         print(f"{k:>14}: {v:.3f}")
+    for line in LEGEND:
+        print(f"  {line}")
     print(f"companion: wrote {out}")
     return 0
 

@@ -56,8 +56,9 @@ def build_parser() -> argparse.ArgumentParser:
                      help="a fault, repeatable: thrust_loss:rotor=3,efficiency=0.7[,onset_s=4,"
                      "ramp_s=2] | thrust_loss:paper_propeller=2,efficiency=0.7 | "
                      "attitude_bias:roll_rad=-0.14 | wind:north_m_s=2,gust_m_s=1")
-    run.add_argument("--scenario", type=Path, help="a scenario YAML file with a faults: list "
-                     "(and optionally an estimate: profile)")
+    run.add_argument("--scenario", type=Path, help="a scenario: a short name from "
+                     "params/scenarios/ (f1star) or a YAML file with a faults: list (and "
+                     "optionally an estimate: profile)")
     run.add_argument("--estimate", metavar="PROFILE", help="what the controller and the "
                      "telemetry see: ideal (the truth), mocap, vision, gnss, or a profile file; "
                      "PROFILE@50ms adds an output delay (default: the scenario's, else ideal)")

@@ -21,6 +21,7 @@ import numpy as np
 import numpy.typing as npt
 
 from sitl import layout as L
+from sitl.paths import resolve
 from sitl.yamlio import Located, ParamsError, load_located
 
 # The paper's "+"-frame propellers (Kumar et al. numbering: 1 front, then counter-clockwise seen
@@ -319,8 +320,9 @@ def faults_from_located(doc: Located, *prefix: str | int) -> list[Fault]:
 
 
 def load_scenario(path: str | Path) -> list[Fault]:
-    """A scenario file: `faults: [{kind: thrust_loss, paper_propeller: 2, efficiency: 0.7}, ...]`."""
-    doc = load_located(path)
+    """A scenario file: `faults: [{kind: thrust_loss, paper_propeller: 2, efficiency: 0.7}, ...]`,
+    or a shipped one by short name (`f1star`: params/scenarios/f1star.yaml)."""
+    doc = load_located(resolve("scenarios", path))
     if not isinstance(doc.data, dict) or "faults" not in doc.data:
         raise ParamsError(f"{doc.where()}: a scenario needs a top-level `faults:` list")
     unknown = sorted(set(doc.data) - {"name", "description", "faults", "estimate"})
@@ -331,7 +333,7 @@ def load_scenario(path: str | Path) -> list[Fault]:
 
 def scenario_estimate(path: str | Path) -> str | None:
     """The scenario's `estimate:` (a profile name, `name@50ms`, or a file), None if it has none."""
-    doc = load_located(path)
+    doc = load_located(resolve("scenarios", path))
     value = doc.data.get("estimate") if isinstance(doc.data, dict) else None
     if value is not None and not isinstance(value, str):
         raise ParamsError(f"{doc.where('estimate')}: expected a profile name such as vision or "

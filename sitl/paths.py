@@ -33,7 +33,7 @@ def resolve(kind: str, name_or_path: str | Path) -> Path:
     if not candidate.exists():
         available = sorted(q.stem for q in (params_dir() / kind).glob("*.yaml"))
         raise FileNotFoundError(
-            f"no {kind[:-1] if kind.endswith('s') else kind} named {name_or_path!r} in "
+            f"no {kind[:-1] if kind.endswith('s') else kind} named {str(name_or_path)!r} in "
             f"{params_dir() / kind} (available: {', '.join(available) or 'none'})"
         )
     return candidate

@@ -22,6 +22,7 @@ from companion.evaluation.runs import Run, fly_variants, scenario_flight
 from companion.evaluation.variants import Models, load_variants, variant_method
 from companion.scenarios import load_scenarios
 from sitl.estimate import estimate_label, parse_estimate
+from sitl.faults import Fault
 
 Array = npt.NDArray[np.float64]
 JSON_KEYS = ("scenario", "fc", "estimate", "variant", "avg_dev_cm", "worst_avg_dev_cm", "max_dev_cm",
@@ -64,6 +65,7 @@ class Trace:
     training_p: Array | None
     desired: Array  # the desired path, densely sampled
     obstacles: tuple[tuple[Array, float], ...]
+    faults: tuple[Fault, ...] = ()  # their onsets on the mission's clock (batch mode: t = 0 at start)
 
 
 @dataclass(frozen=True)
@@ -113,7 +115,7 @@ def run_job(job: Job) -> tuple[list[Row], list[Trace]]:
         rows.append(_row(job.scenario, job.fc, v, mine, dev, track, job.estimate, floor))
         first = mine[0]
         traces.append(Trace(job.scenario, job.fc, v, first.t, first.p, first.r, dev[0],
-                            first.training_p, desired, flight.obstacles))
+                            first.training_p, desired, flight.obstacles, flight.faults))
     return rows, traces
 
 

@@ -1,7 +1,10 @@
 """Flight logs: one CSV row per control step, with a commented header of what was flown.
 
 File name: `<vehicle>_<mission>_<method>_<fault>.csv`. Header lines start with `# key: value`
-(vehicle, mission, method, fault, model, fc_profile, rate_hz, started). Columns (SI, NED):
+(vehicle, mission, method, fault, model, fc_profile, rate_hz, time_scale, started; obstacles:
+JSON [[north, east, radius], ...] m; autopilot_t0_s: the autopilot's boot clock (s) when the
+mission's clock read 0, absent before its first time stamp; a caller's own, as the demo's
+fault_description and fault_onset_s, the onset on the autopilot's boot clock). Columns (SI, NED):
 
   t            s, mission time of step k (the trajectory's clock)
   wall_s       s, monotonic wall time since the log opened
@@ -26,6 +29,7 @@ from __future__ import annotations
 
 import csv
 import datetime
+import json
 import math
 import time
 from pathlib import Path
@@ -34,6 +38,7 @@ from typing import IO
 import numpy as np
 import numpy.typing as npt
 
+from companion.mission import Mission
 from companion.tracker import Command
 
 Array = npt.NDArray[np.float64]
@@ -46,6 +51,39 @@ def log_name(vehicle: str, mission: str, method: str, fault: str) -> str:
     safe = ["".join(ch if ch.isalnum() or ch in "-." else "-" for ch in s)
             for s in (vehicle, mission, method, fault or "none")]
     return "_".join(safe) + ".csv"
+
+
+def mission_header(mission: Mission, autopilot_t0_s: float | None) -> dict[str, str]:
+    """What the figures need beyond the columns: the obstacles, and where mission time 0 is on
+    the autopilot's clock (a SITL's fault onset is given on that clock)."""
+    header = {"obstacles": json.dumps([[round(float(c[0]), 4), round(float(c[1]), 4), r]
+                                       for c, r in mission.obstacles_ned()])}
+    if autopilot_t0_s is not None:
+        header["autopilot_t0_s"] = f"{autopilot_t0_s:.3f}"
+    return header
+
+
+def header_obstacles(meta: dict[str, str]) -> list[tuple[np.ndarray, float]]:
+    """The obstacles a log's header names ((north, east) m, radius m); none in an older log."""
+    raw = meta.get("obstacles")
+    if raw is None:
+        return []
+    try:
+        return [(np.array(o[:2], dtype=float), float(o[2])) for o in json.loads(raw)]
+    except (ValueError, TypeError, IndexError) as exc:
+        raise ValueError(f"flight log header `obstacles: {raw}`: expected "
+                         f"[[north, east, radius], ...] ({exc})") from None
+
+
+def header_onset_s(meta: dict[str, str]) -> float | None:
+    """The fault's onset on the mission's clock (s; negative: before the mission began), where
+    the header gives both the onset and the autopilot's time at mission start; else None."""
+    try:
+        onset, t0 = meta.get("fault_onset_s"), meta.get("autopilot_t0_s")
+        return float(onset) - float(t0) if onset is not None and t0 is not None else None
+    except ValueError:
+        raise ValueError(f"flight log header: fault_onset_s {meta.get('fault_onset_s')!r} and "
+                         f"autopilot_t0_s {meta.get('autopilot_t0_s')!r} must be numbers") from None
 
 
 class FlightLog:

@@ -38,7 +38,7 @@ import numpy.typing as npt
 
 from companion.config import load_tracker_config, method_for
 from companion.evaluation.metrics import path_deviation, tracking_error
-from companion.flight.flightlog import FlightLog, log_name
+from companion.flight.flightlog import FlightLog, log_name, mission_header
 from companion.flight.link import FCLink, LinkError
 from companion.flight.relearner import Relearner, RelearnerError
 from companion.flight.supervisor import (
@@ -92,6 +92,9 @@ class FlightConfig:
     allow_uncorrected: bool = False  # fly method none when the model cannot be loaded
     mqtt: MqttConfig | None = None  # the ground link, off unless configured
     corridor_m: float | None = None  # deviation corridor about the path (None: params' flight)
+    # more `# key: value` lines for the flight log, what the caller knows and the companion
+    # cannot (the demo: the fault's description and onset, from the SITL it started)
+    log_meta: tuple[tuple[str, str], ...] = ()
 
 
 @dataclass(frozen=True)
@@ -356,7 +359,9 @@ async def _offboard(fc: FCLink, cfg: FlightConfig, tracker: Tracker, method_name
     flightlog = FlightLog(path, {"vehicle": cfg.vehicle, "mission": mission.name,
                                  "method": method_name, "fault": cfg.fault,
                                  "fc_profile": cfg.fc_profile, "rate_hz": f"{1 / dt:g}",
-                                 "time_scale": f"{cfg.time_scale:g}"})
+                                 "time_scale": f"{cfg.time_scale:g}",
+                                 **mission_header(mission, fc.clock.now(time.monotonic())),
+                                 **dict(cfg.log_meta)})
     periods: list[float] = []
     end_action: str = mission.end_action
     ended_by = "mission"

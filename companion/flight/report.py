@@ -1,13 +1,83 @@
-"""`companion report LOG`: a summary and the paper's kind of figures from a flight log."""
+"""`companion report LOG`: a flight's summary and its figure (map, altitude, distance from the
+path), and the demo's figure of several flights of one mission side by side."""
 
 from __future__ import annotations
 
+from collections.abc import Sequence
+from dataclasses import dataclass
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
-from companion.figures import save_figure
-from companion.flight.flightlog import read_log
+from companion.figures import (
+    COLOURS,
+    METHOD_NAMES,
+    altitude_axes,
+    deviation_axes,
+    draw_obstacles,
+    map_axes,
+    mark_onset,
+    panels,
+    plot_altitude,
+    plot_map,
+    save_figure,
+)
+from companion.flight.flightlog import header_obstacles, header_onset_s, read_log
+
+if TYPE_CHECKING:
+    from matplotlib.axes import Axes
+    from matplotlib.figure import Figure
+
+Array = np.ndarray
+
+# What the summary's and the demo table's columns mean (printed under them).
+LEGEND = (
+    "avg/max dev cm: the distance from the vehicle to the closest point of the desired path (the "
+    "paper's deviation), mean and max over the mission",
+    "track cm: the distance from the vehicle to where the trajectory puts it at that moment, "
+    "|p(k+1) - p_d(k+1)|, mean (sees lag along the path, which the deviation does not)",
+    "relearns: relearned models installed in flight; jitter p99 ms: the 99th percentile of "
+    "|setpoint period - nominal|, wall clock",
+)
+
+
+@dataclass(frozen=True)
+class Flight:
+    """One flight log, as its figures need it (SI, NED; t: mission time, s)."""
+
+    meta: dict[str, str]
+    t: Array
+    p: Array
+    pd: Array  # p_d(k+1): desired at t + dt
+    r: Array
+    val: Array  # p~_r(k+1), the position predicted under the setpoint sent
+    dev_m: Array
+    relearn: Array
+    dt: float
+
+    @property
+    def method(self) -> str:
+        return self.meta.get("method", "?")
+
+    @property
+    def fault(self) -> str:
+        """The fault in words when the log says (the demo does), else its label."""
+        label = self.meta.get("fault", "none")
+        return self.meta.get("fault_description") or ("no fault" if label == "none"
+                                                      else f"fault {label}")
+
+
+def load_flight(path: Path) -> Flight:
+    meta, c = read_log(path)
+
+    def vec(name: str) -> Array:
+        return np.stack([c[f"{name}_x"], c[f"{name}_y"], c[f"{name}_z"]], axis=1)
+
+    rate = float(meta.get("rate_hz", "nan"))
+    return Flight(meta, c["t"], vec("p"), vec("pd"), vec("r"), vec("val"),
+                  np.linalg.norm(vec("d"), axis=1), c["relearn"] > 0,
+                  1.0 / rate if rate > 0 else 0.0)
 
 
 def summary(path: Path) -> dict[str, float]:
@@ -25,30 +95,75 @@ def summary(path: Path) -> dict[str, float]:
             "latency_ms_p99": float(np.nanpercentile(c["latency_ms"], 99))}
 
 
-def write_report(path: Path, out: Path) -> Path:
-    import matplotlib  # noqa: PLC0415 - figures only when asked for
+def _time_panels(f: Flight, alt_ax: Axes, dev_ax: Axes, *, colour: str, label: str,
+                 desired: bool) -> None:
+    if desired:
+        plot_altitude(alt_ax, f.t + f.dt, f.pd, "k-", lw=1.2, label="desired")
+    plot_altitude(alt_ax, f.t, f.p, color=colour, lw=1.1, label=label)
+    dev_ax.plot(f.t, 100 * f.dev_m, color=colour, lw=1.0, label=label)
+    if f.relearn.any():
+        dev_ax.plot(f.t[f.relearn], 100 * f.dev_m[f.relearn], "x", color=colour, ms=5,
+                    label=f"{label}: relearned model installed")
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt  # noqa: PLC0415
 
-    meta, c = read_log(path)
+def report_figure(path: Path) -> Figure:
+    """One flight: the map (desired, flown, setpoints sent, predicted positions, obstacles), the
+    altitude and the distance from the path over mission time, the fault's onset where known."""
+    f = load_flight(path)
     s = summary(path)
-    fig, (top, dev) = plt.subplots(1, 2, figsize=(13, 4.5), gridspec_kw={"width_ratios": [1.6, 1]})
-    top.plot(c["pd_x"], c["pd_y"], "k-", lw=1.5, label="desired")
-    top.plot(c["p_x"], c["p_y"], "g-", lw=1.2, label="flown")
-    top.plot(c["r_x"], c["r_y"], "m--", lw=0.8, label="reference r sent")
-    top.plot(c["val_x"], c["val_y"], "b.", ms=2, label="validation prediction")
-    top.set_xlabel("north (m)")
-    top.set_ylabel("east (m)")
-    top.set_aspect("equal", adjustable="datalim")
-    top.legend(fontsize=7)
-    top.set_title(f"{meta.get('mission')} / {meta.get('method')} / fault {meta.get('fault')}: "
-                  f"avg {s['avg_dev_cm']:.2f} cm, max {s['max_dev_cm']:.2f} cm")
-    d = np.linalg.norm(np.stack([c["d_x"], c["d_y"], c["d_z"]], axis=1), axis=1)
-    dev.plot(c["t"], 100 * d, label="path deviation")
-    relearn = c["relearn"] > 0
-    dev.plot(c["t"][relearn], 100 * d[relearn], "rx", ms=4, label="relearn")
-    dev.set_xlabel("t (s)")
-    dev.set_ylabel("cm")
-    dev.legend(fontsize=7)
-    return save_figure(fig, out)
+    fig, (top, alt, dev) = panels([1.5, 1, 1])
+    plot_map(top, f.pd, "k-", lw=1.5, label="desired path")
+    plot_map(top, f.p, "g-", lw=1.2, label="flown")
+    plot_map(top, f.r, "m--", lw=0.8, label="position setpoint sent")
+    if np.isfinite(f.val).any():
+        plot_map(top, f.val, "b.", ms=2, label="predicted position (under the setpoint sent)")
+    plot_map(top, f.p[:1], "go", ms=6, label="start")
+    draw_obstacles(top, header_obstacles(f.meta))
+    method = METHOD_NAMES.get(f.method, f.method)
+    map_axes(top, f"{f.meta.get('mission')}: {method}, {f.fault}\n"
+                  f"distance from the path: mean {s['avg_dev_cm']:.1f} cm, "
+                  f"max {s['max_dev_cm']:.1f} cm")
+    _time_panels(f, alt, dev, colour="g", label="flown", desired=True)
+    altitude_axes(alt)
+    deviation_axes(dev)
+    mark_onset([alt, dev], header_onset_s(f.meta), float(f.t[-1]) if len(f.t) else 0.0)
+    for ax in (top, alt, dev):
+        ax.legend(fontsize=7, loc="best")
+    return fig
+
+
+def write_report(path: Path, out: Path) -> Path:
+    return save_figure(report_figure(path), out)
+
+
+def comparison_figure(paths: Sequence[Path]) -> Figure:
+    """Flights of one mission (the demo's methods): their paths on one map, their altitudes and
+    their distances from the path, each method in its colour."""
+    flights = [load_flight(p) for p in paths]
+    if not flights:
+        raise ValueError("comparison_figure: no flight logs given")
+    first = flights[0]
+    fig, (top, alt, dev) = panels([1.5, 1, 1])
+    plot_map(top, first.pd, "k-", lw=1.5, label="desired path")
+    draw_obstacles(top, header_obstacles(first.meta))
+    for i, f in enumerate(flights):
+        colour = COLOURS.get(f.method, f"C{i}")
+        label = METHOD_NAMES.get(f.method, f.method)
+        plot_map(top, f.p, color=colour, lw=1.1, label=label)
+        _time_panels(f, alt, dev, colour=colour, label=label, desired=i == 0)
+    map_axes(top, f"{first.meta.get('mission')} under {first.fault}: flown paths")
+    altitude_axes(alt)
+    deviation_axes(dev)
+    # one SITL serves the demo's flights one after another: the onset, on its clock, falls at
+    # a different mission time in each
+    for f in flights:
+        mark_onset([alt, dev], header_onset_s(f.meta), float(f.t[-1]) if len(f.t) else 0.0,
+                   whose=METHOD_NAMES.get(f.method, f.method),
+                   colour=COLOURS.get(f.method, "tab:red"))
+    for ax in (top, alt, dev):
+        ax.legend(fontsize=7, loc="best")
+    return fig
+
+
+def write_comparison(paths: Sequence[Path], out: Path) -> Path:
+    return save_figure(comparison_figure(paths), out)
