@@ -96,6 +96,7 @@ def mission_figure(mission: Mission) -> Figure:
     top.legend(fontsize=8)
     plot_altitude(side, t, p, "tab:blue", label="altitude above home")
     altitude_axes(side, "altitude and speed")
+    side.set_ylim(bottom=0.0)  # from the ground: a level mission reads as level, not as noise
     speed_ax = side.twinx()
     speed_ax.plot(t, np.linalg.norm(v, axis=1), color="tab:orange", label="speed")
     speed_ax.set_ylabel("speed (m/s)")
