@@ -111,8 +111,8 @@ def deviation_axes(ax: Axes, title: str = "distance from the path") -> None:
 def mark_onset(axes: Sequence[Axes], onset_s: float | None, t_end_s: float, *,
                whose: str = "", colour: str = "tab:red") -> str | None:
     """A dashed line at the fault's onset (mission time, s) on each time axis; a fault already
-    on when the mission began, or starting after it, is said in the legend instead. `whose`
-    names the flight when several share the axes. The note written, None if unknown."""
+    on when the mission began, or starting after it, is said in the first axis's legend
+    instead. `whose` names the flight when several share the axes. The note, None if unknown."""
     if onset_s is None or not math.isfinite(onset_s):
         return None
     of = f" ({whose})" if whose else ""
@@ -123,8 +123,8 @@ def mark_onset(axes: Sequence[Axes], onset_s: float | None, t_end_s: float, *,
             note = f"fault on from the mission's start{of}"
         else:
             note = f"fault onset at {onset_s:.1f} s{of}, after the mission's end"
-        for ax in axes:
-            ax.plot([], [], " ", label=note)  # a legend line, no mark on the data
+        if axes:
+            axes[0].plot([], [], " ", label=note)  # a legend line, no mark on the data
         return note
     note = f"fault onset{of} at {onset_s:.1f} s"
     for ax in axes:  # labelled on each: every panel's legend says what the line is

@@ -163,7 +163,8 @@ def test_report_says_a_fault_on_before_the_mission_and_knows_none_unsaid(tmp_pat
                         {**mission_header(slalom, 20.0), "fault_onset_s": "4"})
     _, alt, dev = report_figure(before).axes
     assert _onset_lines(alt) == []
-    assert "fault on before the mission: since 16.0 s before its start" in _legend(dev)
+    assert "fault on before the mission: since 16.0 s before its start" in _legend(alt)
+    assert not any("fault" in label for label in _legend(dev))  # said once
     older = _write_log(tmp_path / "older.csv", slalom, "none", {})  # no header of this issue
     top, alt, dev = report_figure(older).axes
     assert _onset_lines(dev) == []
@@ -182,6 +183,26 @@ def test_comparison_figure_draws_each_method_and_the_obstacles_once(tmp_path: Pa
     assert len(_circles(top)) == len(slalom.obstacles)
     assert {"uncorrected", "non-learned rule", "best (learned)", "desired"} <= set(_legend(alt))
     assert dev.get_ylabel() == "distance from the path (cm)"
+    assert dev.get_legend() is None  # the map's legend gives the colours
+    assert _onset_lines(dev) == []  # the logs say no onset
+
+
+def test_comparison_places_each_flights_onset_on_its_own_clock(tmp_path: Path,
+                                                               slalom: Mission) -> None:
+    """One SITL, flights one after another: the onset (autopilot 24 s) falls 4 s into the
+    first mission (started at 20 s) and long before the second (started at 60 s)."""
+    logs = [_write_log(tmp_path / f"{m}.csv", slalom, m,
+                       {**mission_header(slalom, t0), "fault_onset_s": "24"})
+            for m, t0 in (("none", 20.0), ("best", 60.0))]
+    _, alt, dev = comparison_figure(logs).axes
+    assert _onset_lines(dev) == [pytest.approx(4.0)]
+    assert "fault onset (uncorrected) at 4.0 s" in _legend(alt)
+    before = [_write_log(tmp_path / f"b{m}.csv", slalom, m,
+                         {**mission_header(slalom, t0), "fault_onset_s": "4"})
+              for m, t0 in (("none", 20.0), ("best", 60.0))]
+    _, alt, dev = comparison_figure(before).axes
+    assert _onset_lines(alt) == []
+    assert "fault on before every mission (since 16.0 s or more before its start)" in _legend(alt)
 
 
 def test_bad_obstacles_header_is_named() -> None:
@@ -273,7 +294,8 @@ def test_demo_on_another_instance_with_a_scenario_by_name(tmp_path: Path) -> Non
     print(res.stdout)
     assert res.returncode == 0, res.stdout + res.stderr
     assert "starting the bundled SITL instance 70" in res.stdout
-    assert "track cm: the distance from the vehicle to where the trajectory puts it" in res.stdout
+    assert "track cm (track_err_cm): the distance from the vehicle to where the trajectory " \
+        "puts it" in res.stdout
     log = tmp_path / "logs" / "hummingbird_paper-slalom_none_f2star-midflight.csv"
     meta, _ = read_log(log)
     assert meta["fault_description"] == \

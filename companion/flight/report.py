@@ -33,10 +33,10 @@ Array = np.ndarray
 
 # What the summary's and the demo table's columns mean (printed under them).
 LEGEND = (
-    "avg/max dev cm: the distance from the vehicle to the closest point of the desired path (the "
-    "paper's deviation), mean and max over the mission",
-    "track cm: the distance from the vehicle to where the trajectory puts it at that moment, "
-    "|p(k+1) - p_d(k+1)|, mean (sees lag along the path, which the deviation does not)",
+    "avg/max dev cm (avg_dev_cm, max_dev_cm): the distance from the vehicle to the closest "
+    "point of the desired path (the paper's deviation), mean and max over the mission",
+    "track cm (track_err_cm): the distance from the vehicle to where the trajectory puts it at "
+    "that moment, |p(k+1) - p_d(k+1)|, mean (sees lag along the path, which dev does not)",
     "relearns: relearned models installed in flight; jitter p99 ms: the 99th percentile of "
     "|setpoint period - nominal|, wall clock",
 )
@@ -96,13 +96,13 @@ def summary(path: Path) -> dict[str, float]:
 
 
 def _time_panels(f: Flight, alt_ax: Axes, dev_ax: Axes, *, colour: str, label: str,
-                 desired: bool) -> None:
+                 desired: bool, relearns: bool = True) -> None:
     if desired:
         plot_altitude(alt_ax, f.t + f.dt, f.pd, "k-", lw=1.2, label="desired")
     plot_altitude(alt_ax, f.t, f.p, color=colour, lw=1.1, label=label)
     dev_ax.plot(f.t, 100 * f.dev_m, color=colour, lw=1.0, label=label)
-    if f.relearn.any():
-        dev_ax.plot(f.t[f.relearn], 100 * f.dev_m[f.relearn], "x", color=colour, ms=5,
+    if relearns and f.relearn.any():
+        dev_ax.plot(f.t[f.relearn], 100 * f.dev_m[f.relearn], "x", color=colour, ms=4,
                     label=f"{label}: relearned model installed")
 
 
@@ -150,19 +150,29 @@ def comparison_figure(paths: Sequence[Path]) -> Figure:
         colour = COLOURS.get(f.method, f"C{i}")
         label = METHOD_NAMES.get(f.method, f.method)
         plot_map(top, f.p, color=colour, lw=1.1, label=label)
-        _time_panels(f, alt, dev, colour=colour, label=label, desired=i == 0)
+        _time_panels(f, alt, dev, colour=colour, label=label, desired=i == 0, relearns=False)
     map_axes(top, f"{first.meta.get('mission')} under {first.fault}: flown paths")
     altitude_axes(alt)
     deviation_axes(dev)
-    # one SITL serves the demo's flights one after another: the onset, on its clock, falls at
-    # a different mission time in each
-    for f in flights:
-        mark_onset([alt, dev], header_onset_s(f.meta), float(f.t[-1]) if len(f.t) else 0.0,
+    _mark_onsets(flights, alt, dev)
+    top.legend(fontsize=7, loc="best")  # the methods' colours, the same on every panel
+    alt.legend(fontsize=7, loc="best")
+    return fig
+
+
+def _mark_onsets(flights: Sequence[Flight], alt: Axes, dev: Axes) -> None:
+    """One SITL serves the demo's flights one after another: the onset, on its clock, falls at
+    a different mission time in each; before every mission it is said once."""
+    onsets = [header_onset_s(f.meta) for f in flights]
+    known = [o for o in onsets if o is not None]
+    if known and all(o <= 0.0 for o in known):
+        alt.plot([], [], " ", label=f"fault on before every mission (since {-max(known):.1f} s "
+                                    "or more before its start)")
+        return
+    for f, onset in zip(flights, onsets, strict=True):
+        mark_onset([alt, dev], onset, float(f.t[-1]) if len(f.t) else 0.0,
                    whose=METHOD_NAMES.get(f.method, f.method),
                    colour=COLOURS.get(f.method, "tab:red"))
-    for ax in (top, alt, dev):
-        ax.legend(fontsize=7, loc="best")
-    return fig
 
 
 def write_comparison(paths: Sequence[Path], out: Path) -> Path:
