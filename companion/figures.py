@@ -77,6 +77,19 @@ def plot_map(ax: Axes, p: Array, *args: Any, **kwargs: Any) -> None:
     ax.plot(p[:, 1], p[:, 0], *args, **kwargs)
 
 
+def draw_direction(ax: Axes, p: Array, arrows: int = 6) -> None:
+    """Arrows along a path (N, 3) NED, evenly spaced by samples, showing which way it is flown."""
+    n = len(p)
+    if n < 3:
+        return
+    for i in np.linspace(n / (arrows + 1), n * arrows / (arrows + 1), arrows).astype(int):
+        a, b = p[max(i - 1, 0)], p[min(i + 1, n - 1)]
+        if np.hypot(b[0] - a[0], b[1] - a[1]) < 1e-6:  # a hold: no direction to show
+            continue
+        ax.annotate("", xy=(float(b[1]), float(b[0])), xytext=(float(a[1]), float(a[0])),
+                    arrowprops={"arrowstyle": "-|>", "color": "k", "lw": 0.8})
+
+
 def draw_obstacles(ax: Axes, obstacles: Obstacles) -> int:
     """The mission's obstacles (vertical cylinders) as discs on a map; how many were drawn."""
     from matplotlib.patches import Circle  # noqa: PLC0415

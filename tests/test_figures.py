@@ -14,6 +14,7 @@ from matplotlib.axes import Axes
 from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
 from matplotlib.patches import Circle
+from matplotlib.text import Annotation
 
 from companion.cli import main
 from companion.evaluation.evaluate import Trace
@@ -120,6 +121,18 @@ def test_mission_figure_is_a_map_north_up_east_right_with_the_obstacles(slalom: 
     assert speed.get_ylabel() == "speed (m/s)"
     altitude = next(line for line in side.get_lines() if line.get_label() == "altitude above home")
     assert np.allclose(_y(altitude), 1.0)  # start z = -1 m NED
+
+
+def test_the_map_shows_which_way_the_square_is_flown() -> None:
+    """The square goes north first, then east: clockwise on a north-up map, as the arrows say."""
+    top = mission_figure(load_mission(ROOT / "missions" / "square.yaml")).axes[0]
+    arrows = [(a.xyann, a.xy) for a in top.texts if isinstance(a, Annotation)]
+    assert arrows
+    (e0, n0), (e1, n1) = arrows[0]
+    assert n1 > n0  # north (up) first
+    assert abs(e1 - e0) < 1e-9
+    (e0, n0), (e1, n1) = next(a for a in arrows if a[0][1] > 3.9)  # along the north edge
+    assert e1 > e0  # then east (right)
 
 
 def test_report_figure_map_altitude_deviation_and_onset(tmp_path: Path, slalom: Mission) -> None:

@@ -17,6 +17,7 @@ from companion.figures import (
     METHOD_NAMES,
     altitude_axes,
     deviation_axes,
+    draw_direction,
     draw_obstacles,
     map_axes,
     mark_onset,
@@ -44,6 +45,7 @@ def scenario_figure(traces: Sequence[Trace]) -> Figure:
     any_t = next(iter(mine.values()))
     fig, (top, alt, dev) = panels([1.5, 1, 1])
     plot_map(top, any_t.desired, "k-", lw=1.5, label="desired path")
+    draw_direction(top, any_t.desired)
     draw_obstacles(top, any_t.obstacles)
     for v in PATH_VARIANTS:
         t = mine.get(v)
@@ -89,6 +91,7 @@ def mission_figure(mission: Mission) -> Figure:
     p, v, _ = traj.sample(t)
     fig, (top, side) = panels([1.4, 1])
     plot_map(top, p, "k-", lw=1.5, label="desired path")
+    draw_direction(top, p)
     plot_map(top, traj.position(traj.knots), "ko", ms=4, label="waypoints")
     plot_map(top, p[:1], "g^", ms=8, label="start")
     draw_obstacles(top, mission.obstacles_ned())

@@ -15,6 +15,7 @@ from companion.figures import (
     METHOD_NAMES,
     altitude_axes,
     deviation_axes,
+    draw_direction,
     draw_obstacles,
     map_axes,
     mark_onset,
@@ -113,6 +114,7 @@ def report_figure(path: Path) -> Figure:
     s = summary(path)
     fig, (top, alt, dev) = panels([1.5, 1, 1])
     plot_map(top, f.pd, "k-", lw=1.5, label="desired path")
+    draw_direction(top, f.pd)
     plot_map(top, f.p, "g-", lw=1.2, label="flown")
     plot_map(top, f.r, "m--", lw=0.8, label="position setpoint sent")
     if np.isfinite(f.val).any():
@@ -145,6 +147,7 @@ def comparison_figure(paths: Sequence[Path]) -> Figure:
     first = flights[0]
     fig, (top, alt, dev) = panels([1.5, 1, 1])
     plot_map(top, first.pd, "k-", lw=1.5, label="desired path")
+    draw_direction(top, first.pd)
     draw_obstacles(top, header_obstacles(first.meta))
     for i, f in enumerate(flights):
         colour = COLOURS.get(f.method, f"C{i}")
