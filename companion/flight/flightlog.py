@@ -1,7 +1,8 @@
 """Flight logs: one CSV row per control step, with a commented header of what was flown.
 
 File name: `<vehicle>_<mission>_<method>_<fault>.csv`. Header lines start with `# key: value`
-(vehicle, mission, method, fault, model, fc_profile, rate_hz, time_scale, started; obstacles:
+(vehicle, mission, method, fault, model, fc_profile, rate_hz, time_scale, frame (NED from
+home), home_local_ned_m, started; obstacles:
 JSON [[north, east, radius], ...] m; autopilot_t0_s: the autopilot's boot clock (s) when the
 mission's clock read 0, absent before its first time stamp; a caller's own, as the demo's
 fault_description and fault_onset_s, the onset on the autopilot's boot clock). Columns (SI, NED):
