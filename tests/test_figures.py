@@ -297,16 +297,17 @@ def test_demo_refuses_bad_arguments_before_starting_anything(
 
 @pytest.mark.mavlink
 def test_demo_on_another_instance_with_a_scenario_by_name(tmp_path: Path) -> None:
-    """`companion demo --instance 70 --scenario f2star-midflight --methods none`: one flight on
-    SITL instance 70 (its MAVSDK port 14610), the fault in words and its onset in the log, the
-    flight's figure and the comparison written."""
-    res = subprocess.run([sys.executable, "-m", "companion", "demo", "--instance", "70",
+    """`companion demo --instance 77 --scenario f2star-midflight --methods none`: one flight on
+    SITL instance 77 (MAVSDK port 14617), the fault in words and its onset in the log, the
+    flight's figure and the comparison written. 77 - 40 and 77 + 40 are no test's instances:
+    PX4's ports give instance i + 40 the MAVSDK port of instance i's offboard link."""
+    res = subprocess.run([sys.executable, "-m", "companion", "demo", "--instance", "77",
                           "--scenario", "f2star-midflight", "--methods", "none", "--speed", "2",
                           "--out", str(tmp_path)], capture_output=True, text=True, timeout=280,
                          check=False)
     print(res.stdout)
     assert res.returncode == 0, res.stdout + res.stderr
-    assert "starting the bundled SITL instance 70" in res.stdout
+    assert "starting the bundled SITL instance 77" in res.stdout
     assert "track cm (track_err_cm): the distance from the vehicle to where the trajectory " \
         "puts it" in res.stdout
     log = tmp_path / "logs" / "hummingbird_paper-slalom_none_f2star-midflight.csv"
