@@ -7,7 +7,7 @@ import logging
 import sys
 from collections.abc import Sequence
 from pathlib import Path
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 from companion.yamlfile import FileError
 
@@ -164,13 +164,14 @@ def build_parser() -> argparse.ArgumentParser:
                         "paper's method, with the non-learned rule and with best")
     dm.add_argument("--out", type=Path, default=Path("out/demo"))
     dm.add_argument("--speed", type=float, default=3.0, help="SITL speed factor")
-    dm.add_argument("--instance", type=int, default=7, help="SITL instance (PX4 SITL ports: "
+    # the defaults are the demo's own (companion/flight/demo.py), said here in the help
+    dm.add_argument("--instance", type=int, help="SITL instance (PX4 SITL ports: "
                     "MAVSDK on 14540+i; default 7, away from a real SITL's 0)")
-    dm.add_argument("--scenario", default="f1star", help="fault scenario: a short name from "
+    dm.add_argument("--scenario", help="fault scenario: a short name from "
                     "params/scenarios/ (f1star, f2star-midflight, ...: a wrong one lists them) "
                     "or a scenario file (default f1star)")
-    dm.add_argument("--methods", default="none,paper,rule,best",
-                    help="comma-separated methods to fly, in order (default none,paper,rule,best)")
+    dm.add_argument("--methods", help="comma-separated methods to fly, in order (default "
+                    "none,paper,rule,best)")
 
     rp = sub.add_parser("report", help="a summary and the paper's kind of figures from a flight log")
     rp.add_argument("log", type=Path)
@@ -452,8 +453,11 @@ def _fleet(args: argparse.Namespace) -> int:
 def _demo(args: argparse.Namespace) -> int:
     from companion.flight.demo import demo
 
-    demo(args.out, speed=args.speed, instance=args.instance, scenario=args.scenario,
-         methods=[m.strip() for m in args.methods.split(",") if m.strip()])
+    given: dict[str, Any] = {k: v for k, v in (("instance", args.instance),
+                                                ("scenario", args.scenario)) if v is not None}
+    if args.methods is not None:
+        given["methods"] = [m.strip() for m in args.methods.split(",") if m.strip()]
+    demo(args.out, speed=args.speed, **given)
     return 0
 
 
