@@ -38,7 +38,7 @@ import numpy.typing as npt
 
 from companion.config import load_tracker_config, method_for
 from companion.evaluation.metrics import path_deviation, tracking_error
-from companion.flight.flightlog import FlightLog, log_name
+from companion.flight.flightlog import FlightLog, log_name, mission_header
 from companion.flight.link import FCLink, LinkError
 from companion.flight.relearner import Relearner, RelearnerError
 from companion.flight.supervisor import (
@@ -92,6 +92,9 @@ class FlightConfig:
     allow_uncorrected: bool = False  # fly method none when the model cannot be loaded
     mqtt: MqttConfig | None = None  # the ground link, off unless configured
     corridor_m: float | None = None  # deviation corridor about the path (None: params' flight)
+    # more `# key: value` lines for the flight log, what the caller knows and the companion
+    # cannot (the demo: the fault's description and onset, from the SITL it started)
+    log_meta: tuple[tuple[str, str], ...] = ()
 
 
 @dataclass(frozen=True)
@@ -360,7 +363,9 @@ async def _offboard(fc: FCLink, cfg: FlightConfig, tracker: Tracker, method_name
                                  # positions in the log are NED from home; home in the
                                  # autopilot's local frame, m (its origin is the first fix)
                                  "frame": "NED from home",
-                                 "home_local_ned_m": " ".join(f"{x:.3f}" for x in fc.home)})
+                                 "home_local_ned_m": " ".join(f"{x:.3f}" for x in fc.home),
+                                 **mission_header(mission, fc.clock.now(time.monotonic())),
+                                 **dict(cfg.log_meta)})
     periods: list[float] = []
     end_action: str = mission.end_action
     ended_by = "mission"
