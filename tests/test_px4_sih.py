@@ -28,7 +28,7 @@ def test_best_beats_uncorrected_on_px4_with_a_weak_rotor_on_truth() -> None:
     script = find_px4_sih()
     if script is None:
         pytest.skip("PX4 SIH not found: set PX4_SIH to the px4-sih script (../shared/px4-sih/)")
-    flights = compare(["px4-rtk"], [WEAK_ROTOR], ["none", "best"], 1, SLALOM, 0, script)
+    flights = compare(["px4-rtk"], [WEAK_ROTOR], ["none", "best"], 1, SLALOM, 9, script)
     print(table(flights, ["px4-rtk"]))
     none, best = flights
     for f in flights:
