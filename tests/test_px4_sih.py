@@ -32,6 +32,7 @@ def test_best_beats_uncorrected_on_px4_with_a_weak_rotor_on_truth() -> None:
     print(table(flights, ["px4-rtk"]))
     none, best = flights
     for f in flights:
+        assert not f.failed, f.failed
         assert f.truth.align_rms_cm < 10.0  # the companion's log is the ULog's estimate, from home
         assert f.truth.est_error_p50_cm < 15.0  # RTK-grade (measured 6-9 cm; stock GNSS: 28)
     # measured 31.2 against 17.2 cm
@@ -47,6 +48,7 @@ def test_our_sitl_scored_on_its_truth_log_as_px4_on_its_ulog() -> None:
                       ["--estimate", "vision"])
     print(table(flights, ["sitl"]))
     (best,) = flights
+    assert not best.failed, best.failed
     assert best.truth.align_rms_cm < 5.0
     assert 0.2 < best.truth.est_error_p50_cm < 6.0  # vision: centimetres, never zero
     assert best.truth.climbed_m > 0.8

@@ -10,6 +10,7 @@ SIH's rare phantom take-off: EKF2 believes it flew, the vehicle stayed down) is 
 
 from __future__ import annotations
 
+import math
 import statistics
 import subprocess
 import sys
@@ -78,6 +79,7 @@ class Flight:
     est_max_dev_cm: float
     relearns: int
     home_z_m: float  # where home lay in the autopilot's local frame
+    failed: str = ""  # why no flight of this cell was believed (then the figures are NaN)
 
 
 @dataclass
@@ -201,7 +203,12 @@ def _believed(ap: Autopilot, condition: Condition, method: str, mission: Path, w
               say: Callable[[str], None]) -> Flight:
     why = ""
     for attempt in range(TRIES):
-        log, truth_file = fly_once(ap, condition, method, mission, work / str(attempt))
+        try:
+            log, truth_file = fly_once(ap, condition, method, mission, work / str(attempt))
+        except (RuntimeError, OSError, IndexError) as exc:  # incl. Px4SihError, FlightError
+            why = str(exc).splitlines()[0]
+            say(f"{ap.kind} / {condition.name} / {method}: the flight failed ({exc}); again")
+            continue
         try:
             truth, est, est_max, relearns, home_z = score_flight(log, truth_file, mission)
         except UlogError as exc:
@@ -217,8 +224,10 @@ def _believed(ap: Autopilot, condition: Condition, method: str, mission: Path, w
             f"{truth.max_dev_cm:.1f} cm, estimate {est:.1f} / {est_max:.1f} cm, {relearns} "
             f"relearns, home z {home_z:+.2f} m")
         return flight
-    raise RuntimeError(f"{ap.kind} / {condition.name} / {method}: {TRIES} flights not believed "
-                       f"(last: {why})")
+    say(f"{ap.kind} / {condition.name} / {method}: {TRIES} flights not believed (last: {why})")
+    nan = math.nan
+    return Flight(ap.kind, condition.name, method, TruthScore(nan, nan, nan, nan, nan, nan, nan),
+                  nan, nan, 0, nan, failed=why)
 
 
 def table(flights: Sequence[Flight], autopilots: Sequence[str]) -> str:
@@ -231,9 +240,10 @@ def table(flights: Sequence[Flight], autopilots: Sequence[str]) -> str:
     for cond, method in keys:
         cells = []
         for a in autopilots:
-            got = [f for f in flights if (f.condition, f.method, f.autopilot) == (cond, method, a)]
+            cell = [f for f in flights if (f.condition, f.method, f.autopilot) == (cond, method, a)]
+            got = [f for f in cell if not f.failed]
             if not got:
-                cells += ["", "", ""]
+                cells += ["failed: " + cell[0].failed[:60] if cell else "", "", ""]
                 continue
             med = statistics.median
             cells += [f"{med(f.truth.avg_dev_cm for f in got):.1f} / "
