@@ -1,9 +1,13 @@
 """The closest-point search compiled with numba: one implementation for the control loop's single
 queries (about 2 us instead of 30 us in numpy) and the evaluator's thousands.
 
-For each query q: the table point (every CLOSEST_TABLE_STEP_S) nearest q within the window (or
-the whole path), then two Newton steps on (p_d(t) - q) . v_d(t) = 0 inside the neighbouring
-cells, evaluated on the quintic itself; the table point is kept where Newton does worse.
+For each query q: the table point (every CLOSEST_TABLE_STEP_S) nearest q among those whose arc
+length lies within the window about the hint (or the whole path), then two Newton steps on
+(p_d(t) - q) . v_d(t) = 0 inside the neighbouring cells, evaluated on the quintic itself; the
+table point is kept where Newton does worse. The window is in arc length (m), not time: a hold
+is a piece of path with a duration and no length, and a rest-to-rest segment starts and ends
+slowly, so a window in seconds could not see past a hold longer than itself, and saw only
+centimetres of the segment after one (issue 14).
 """
 
 from __future__ import annotations
@@ -37,57 +41,81 @@ def _pva(t: float, knots: Array, coeffs: Array) -> Array:  # pragma: no cover - 
 
 
 @njit(cache=True, nogil=True)
-def closest_points(q: Array, hint: Array, window: float, ts: Array, ps: Array, knots: Array,
-                   coeffs: Array, out_t: Array, out_p: Array) -> None:  # pragma: no cover
-    """Fill out_t (M,) and out_p (M, 3) for queries q (M, 3); window <= 0 searches everything."""
+def _arc_at(t: float, ts: Array, arc: Array) -> float:  # pragma: no cover - compiled
+    """Arc length (m) at t, linear between table points (the table is 10 ms apart)."""
     n = ts.shape[0]
     step = ts[1] - ts[0]
-    for m in range(q.shape[0]):
-        a, b = 0, n
-        if window > 0.0:
-            a = min(max(int(np.floor((hint[m] - window) / step)), 0), n - 1)
-            b = max(min(int(np.ceil((hint[m] + window) / step)) + 1, n), a + 1)
-        best, i = np.inf, a
-        for k in range(a, b):
-            d = 0.0
-            for j in range(3):
-                e = ps[k, j] - q[m, j]
-                d += e * e
-            if d < best:
-                best, i = d, k
-        t_lo, t_hi = ts[max(i - 1, 0)], ts[min(i + 1, n - 1)]
-        t = ts[i]
-        for _ in range(2):
-            pva = _pva(t, knots, coeffs)
-            g, h = 0.0, 0.0
-            for j in range(3):
-                e = pva[j] - q[m, j]
-                g += e * pva[3 + j]
-                h += pva[3 + j] * pva[3 + j] + e * pva[6 + j]
-            if h > 1e-12:
-                t = min(max(t - g / h, t_lo), t_hi)
-        pva = _pva(t, knots, coeffs)
+    k = min(max(int(np.floor(t / step)), 0), n - 2)
+    frac = min(max((t - ts[k]) / step, 0.0), 1.0)
+    return float(arc[k] + frac * (arc[k + 1] - arc[k]))
+
+
+@njit(cache=True, nogil=True)
+def _one(q: Array, hint: float, window: float, ts: Array, ps: Array, arc: Array, knots: Array,
+         coeffs: Array, out_p: Array) -> tuple[float, float]:  # pragma: no cover - compiled
+    """The closest point to q (3,) into out_p; returns its time (s) and arc length (m)."""
+    n = ts.shape[0]
+    a, b = 0, n
+    if window > 0.0:
+        a = min(int(np.searchsorted(arc, hint - window, side="left")), n - 1)
+        b = max(int(np.searchsorted(arc, hint + window, side="right")), a + 1)
+    best, i = np.inf, a
+    for k in range(a, b):
         d = 0.0
         for j in range(3):
-            e = pva[j] - q[m, j]
+            e = ps[k, j] - q[j]
             d += e * e
-        if d <= best:
-            out_t[m] = t
-            for j in range(3):
-                out_p[m, j] = pva[j]
-        else:
-            out_t[m] = ts[i]
-            for j in range(3):
-                out_p[m, j] = ps[i, j]
+        if d < best:
+            best, i = d, k
+    t_lo, t_hi = ts[max(i - 1, 0)], ts[min(i + 1, n - 1)]
+    t = ts[i]
+    for _ in range(2):
+        pva = _pva(t, knots, coeffs)
+        g, h = 0.0, 0.0
+        for j in range(3):
+            e = pva[j] - q[j]
+            g += e * pva[3 + j]
+            h += pva[3 + j] * pva[3 + j] + e * pva[6 + j]
+        if h > 1e-12:
+            t = min(max(t - g / h, t_lo), t_hi)
+    pva = _pva(t, knots, coeffs)
+    d = 0.0
+    for j in range(3):
+        e = pva[j] - q[j]
+        d += e * e
+    if d <= best:
+        for j in range(3):
+            out_p[j] = pva[j]
+        return t, _arc_at(t, ts, arc)
+    for j in range(3):
+        out_p[j] = ps[i, j]
+    return float(ts[i]), float(arc[i])
 
 
-def closest(q: Array, hint: Array | None, window_s: float | None, ts: Array, ps: Array,
-            knots: Array, coeffs: Array) -> tuple[Array, Array]:
+@njit(cache=True, nogil=True)
+def closest_points(q: Array, hint: Array, window: float, follow: bool, ts: Array, ps: Array,
+                   arc: Array, knots: Array, coeffs: Array, out_t: Array, out_p: Array,
+                   out_s: Array) -> None:  # pragma: no cover - compiled
+    """Fill out_t (M,), out_p (M, 3), out_s (M,) for queries q (M, 3); window <= 0 searches
+    everything. With `follow` the queries are one vehicle's successive positions: each is
+    searched about the arc length found for the one before (hint[0] for the first)."""
+    h = hint[0]
+    for m in range(q.shape[0]):
+        if not follow:
+            h = hint[m]
+        out_t[m], out_s[m] = _one(q[m], h, window, ts, ps, arc, knots, coeffs, out_p[m])
+        h = out_s[m]
+
+
+def closest(q: Array, hint_m: Array | float | None, window_m: float | None, ts: Array,
+            ps: Array, arc: Array, knots: Array, coeffs: Array, *,
+            follow: bool = False) -> tuple[Array, Array, Array]:
+    """Times (M,), points (M, 3) and arc lengths (M,) of the closest points to q (..., 3)."""
     qf = np.ascontiguousarray(q, dtype=np.float64).reshape(-1, 3)
     m = qf.shape[0]
-    h = np.zeros(m) if hint is None else np.ascontiguousarray(
-        np.broadcast_to(np.asarray(hint, dtype=np.float64), (m,)))
-    out_t, out_p = np.empty(m), np.empty((m, 3))
-    closest_points(qf, h, -1.0 if hint is None or window_s is None else float(window_s),
-                   ts, ps, knots, coeffs, out_t, out_p)
-    return out_t, out_p
+    h = np.zeros(m) if hint_m is None else np.ascontiguousarray(
+        np.broadcast_to(np.asarray(hint_m, dtype=np.float64), (m,)))
+    out_t, out_p, out_s = np.empty(m), np.empty((m, 3)), np.empty(m)
+    window = -1.0 if hint_m is None or window_m is None else float(window_m)
+    closest_points(qf, h, window, follow, ts, ps, arc, knots, coeffs, out_t, out_p, out_s)
+    return out_t, out_p, out_s

@@ -110,7 +110,10 @@ class TrackerConfig(_Strict):
     rate_hz: PositiveFloat
     support_k: PositiveInt
     history_window: PositiveInt
-    closest_window_s: PositiveFloat
+    # m of arc either side of the vehicle's progress searched for its closest point: more than
+    # a step's travel at the speed limit (0.25 m), less than the arc between two passes of a
+    # path that comes back near itself
+    closest_window_m: PositiveFloat
     limits: Limits
     methods: dict[str, Method]
     flight: FlightLimits = FlightLimits()

@@ -89,28 +89,54 @@ class Trajectory:
         return self.sample(t)[0]
 
     @cached_property
-    def _table(self) -> tuple[Array, Array]:
+    def _table(self) -> tuple[Array, Array, Array]:
+        """Times (s), positions (m) and arc lengths (m, chords between the 10 ms points)."""
         n = max(2, math.ceil(self.duration / CLOSEST_TABLE_STEP_S) + 1)
         ts = np.linspace(0.0, self.duration, n)
-        return ts, self.position(ts)
+        ps = self.position(ts)
+        arc = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(ps, axis=0), axis=1))])
+        return ts, ps, arc
 
-    def closest(self, q: npt.ArrayLike, t_hint: npt.ArrayLike | None = None,
-                window_s: float | None = None) -> tuple[Array, Array]:
+    @property
+    def length(self) -> float:
+        """The path's length (m): holds add none."""
+        return float(self._table[2][-1])
+
+    def arc_length(self, t: float) -> float:
+        """Metres along the path at time t (s): the progress of p_d(t)."""
+        ts, _, arc = self._table
+        return float(np.interp(t, ts, arc))
+
+    def closest(self, q: npt.ArrayLike, s_hint: npt.ArrayLike | None = None,
+                window_m: float | None = None) -> tuple[Array, Array, Array]:
         """The paper's closest point: argmin over t of |q - p_d(t)|, for points q (..., 3).
 
-        Returns the times (...) and the points (..., 3). Without a hint the search spans the
-        whole trajectory (the paper's argmin). With t_hint (s, one per point) and window_s only
-        t in [t_hint - window_s, t_hint + window_s] is searched: on a path that crosses or loops
-        back, that is the point of the current pass, not of another one that happens to lie
-        nearer. The table minimum is refined by Newton steps on (p_d(t) - q) . v_d(t) = 0,
-        kept inside the neighbouring table cells, so the result is the exact local minimum.
+        Returns the times (...), the points (..., 3) and their arc lengths (..., m). Without a
+        hint the search spans the whole trajectory (the paper's argmin). With s_hint (m along
+        the path, one per point) and window_m only the path within window_m metres of arc of the
+        hint is searched: on a path that crosses or loops back, that is the point of the
+        current pass, not of another one that happens to lie nearer. The table minimum is
+        refined by Newton steps on (p_d(t) - q) . v_d(t) = 0, kept inside the neighbouring
+        table cells, so the result is the exact local minimum. Within a hold every time gives
+        the same point; the earliest is returned.
         """
         qa = np.asarray(q, dtype=float)
         shape = qa.shape[:-1]
-        ts, ps = self._table
-        hint = None if t_hint is None or window_s is None else np.asarray(t_hint, dtype=float)
-        t, p = closest_kernel.closest(qa, hint, window_s, ts, ps, self.knots, self._pva_coeffs)
-        return t.reshape(shape), p.reshape((*shape, 3))
+        hint = None if s_hint is None or window_m is None else np.asarray(s_hint, dtype=float)
+        t, p, s = closest_kernel.closest(qa, hint, window_m, *self._table, self.knots,
+                                         self._pva_coeffs)
+        return t.reshape(shape), p.reshape((*shape, 3)), s.reshape(shape)
+
+    def follow(self, q: npt.ArrayLike, window_m: float, s0: float = 0.0,
+               ) -> tuple[Array, Array, Array]:
+        """The closest points of one vehicle's successive positions q (N, 3), each searched
+        within window_m of the progress found for the one before (s0, m, for the first): the
+        Tracker's search, over a whole flight at once. Returns times, points, arc lengths."""
+        qa = np.asarray(q, dtype=float).reshape(-1, 3)
+        if len(qa) == 0:
+            return np.empty(0), np.empty((0, 3)), np.empty(0)
+        return closest_kernel.closest(qa, s0, window_m, *self._table, self.knots,
+                                      self._pva_coeffs, follow=True)
 
 
 def through(waypoints: npt.ArrayLike, *, speeds: Sequence[float] | float | None = None,

@@ -5,9 +5,9 @@
 rate_hz: 20                  # setpoint rate; the method's step k is one period (the paper's 20 Hz)
 support_k: 20                # K: samples collected before the first adaptation (the paper's K = 20)
 history_window: 2000         # samples kept for relearning (k-means prunes them to K)
-closest_window_s: 1.0        # the closest point is searched within +-this of the vehicle's progress
-                             # along the path, so that a path crossing itself is not matched to
-                             # its other pass
+closest_window_m: 1.0        # the closest point is searched within +-this arc length (m) of the
+                             # vehicle's progress along the path, so that a path crossing itself is
+                             # not matched to its other pass (m, not s: a hold has no length)
 flight:                      # `companion fly`'s limits
   corridor_m: 1.5            # m off the path (or the transfer leg): the flight ends in Hold; 1.0 tripped on the shipped square (1.01 m: the closest-point bug after holds, issue 14)
 limits:

@@ -32,7 +32,7 @@ def test_global_search_agrees_with_the_full_argmin(pts: list[tuple[float, float,
     tr = through(a, speeds=speed)
     rng = np.random.default_rng(seed)
     q = tr.position(rng.uniform(0, tr.duration, 20)) + rng.normal(0, 0.3, (20, 3))
-    _, p = tr.closest(q)
+    _, p, _ = tr.closest(q)
     # the refined answer is never worse than the brute force, and at most its grid error above
     got = np.linalg.norm(p - q, axis=1)
     assert (got <= brute(tr, q) + 1e-6).all()
@@ -46,8 +46,9 @@ def test_windowed_scalar_search_equals_the_global_one_on_a_slalom(seed: int, off
     rng = np.random.default_rng(seed)
     t0 = rng.uniform(0, tr.duration)
     q = tr.position(t0) + offset * rng.normal(size=3) / np.sqrt(3)
-    t_g, p_g = tr.closest(q[None])
-    t_w, p_w = tr.closest(q, t_hint=t0 + rng.uniform(-0.3, 0.3), window_s=1.0)
+    t_g, p_g, _ = tr.closest(q[None])
+    hint = tr.arc_length(t0) + rng.uniform(-0.3, 0.3)  # m: where the vehicle was a step ago
+    t_w, p_w, _ = tr.closest(q, s_hint=hint, window_m=1.0)
     assert np.linalg.norm(p_w - q) <= np.linalg.norm(p_g[0] - q) + 1e-6
     assert abs(float(t_w) - float(t_g[0])) < 1e-3
 
@@ -58,9 +59,9 @@ def test_on_a_path_that_loops_back_the_window_keeps_the_current_pass() -> None:
                       through(np.array([[4, 0, -1], [4, 0.05, -1]]), speeds=0.1),
                       through([[4, 0.05, -1], [0, 0.05, -1]], speeds=1.0)])
     q = np.array([1.0, 0.04, -1.0])  # nearer the return pass (1 cm) than the outbound (4 cm)
-    t_all, _ = tr.closest(q[None])
+    t_all, _, _ = tr.closest(q[None])
     assert t_all[0] > tr.knots[2]  # the paper's global argmin jumps to the return pass
-    t_out, p_out = tr.closest(q, t_hint=1.0, window_s=1.0)  # flying outbound, ~1 s in
+    t_out, p_out, _ = tr.closest(q, s_hint=1.0, window_m=1.0)  # flying outbound, ~1 m in
     assert float(t_out) < tr.knots[1]
     assert abs(p_out[1]) < 1e-9  # the outbound pass, y = 0
 
@@ -73,9 +74,10 @@ def test_scalar_and_vector_paths_agree() -> None:
         for a, b in zip(tr.sample(float(t)), tr.sample(np.array([t])), strict=True):
             assert np.allclose(a, b[0], atol=1e-12)
     q = tr.position(np.clip(ts, 0, tr.duration)) + rng.normal(0, 0.1, (50, 3))
-    tv, pv = tr.closest(q, t_hint=np.clip(ts, 0, tr.duration), window_s=1.0)
+    s = np.array([tr.arc_length(float(t)) for t in ts])
+    tv, pv, _ = tr.closest(q, s_hint=s, window_m=1.0)
     for i in range(50):
-        t1, p1 = tr.closest(q[i], t_hint=float(np.clip(ts[i], 0, tr.duration)), window_s=1.0)
+        t1, p1, _ = tr.closest(q[i], s_hint=float(s[i]), window_m=1.0)
         # one Newton step here, two there: equal to well below a micrometre
         assert abs(float(t1) - tv[i]) < 1e-5
         assert np.allclose(p1, pv[i], atol=1e-7)

@@ -13,7 +13,7 @@ Array = npt.NDArray[np.float64]
 def path_deviation(traj: Trajectory, p: Array) -> Array:
     """The paper's deviation: distance (m) from each p (N, 3) to the closest point of the whole
     desired path (the global argmin; the evaluator's paths do not cross themselves)."""
-    _, nearest = traj.closest(p)
+    _, nearest, _ = traj.closest(p)
     return np.asarray(np.linalg.norm(p - nearest, axis=-1))
 
 
@@ -26,5 +26,5 @@ def estimate_floor(traj: Trajectory, p: Array, err: Array) -> Array:
     """The deviation (m) a perfect tracker of the estimate would fly: the autopilot flies its
     estimate onto the path, so the truth sits the estimate's error (err = estimate - truth,
     (N, 3)) off it; the part of err across the path is a floor no companion can see below."""
-    _, nearest = traj.closest(p)
+    _, nearest, _ = traj.closest(p)
     return path_deviation(traj, nearest - err)

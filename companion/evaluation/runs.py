@@ -63,6 +63,7 @@ class Run:
     training_p: Array | None = None  # positions of the samples of the last (re)adaptation
     p_est: Array | None = None  # (K, 3) the estimate the Tracker was given at each step
     est_err: Array | None = None  # (K+1, 3) estimate minus truth at t[k] (local frame), m
+    d: Array | None = None  # (K, 3) the Tracker's observed deviation d(k), from p_est, m
 
 
 @dataclass
@@ -170,5 +171,5 @@ def fly_rows(specs: list[RowSpec], fc: str, *, cfg: TrackerConfig, models: Model
                        np.array([c.prediction for c in cmds]),
                        np.array([c.validation for c in cmds]), drv.relearn_at,
                        np.array(drv.step_s), list(tr.relearn_seconds), tr.fallbacks, x_train,
-                       np.array(p_est)[:, row], est_err[:, row]))
+                       np.array(p_est)[:, row], est_err[:, row], np.array([c.d for c in cmds])))
     return out

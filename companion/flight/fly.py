@@ -137,7 +137,7 @@ def prepare(cfg: FlightConfig) -> tuple[Tracker, str]:
     tracker = Tracker(cfg.mission.trajectory(), method, tcfg,
                       model=model if method.uses_predictor else None)
     # load the compiled closest-point kernel now, not on the first control step
-    tracker.trajectory.closest(tracker.trajectory.position(0.0), t_hint=0.0, window_s=1.0)
+    tracker.trajectory.closest(tracker.trajectory.position(0.0), s_hint=0.0, window_m=1.0)
     return tracker, method_name
 
 

@@ -105,7 +105,8 @@ class Tracker:
         self.training_steps = np.empty(0, dtype=np.intp)  # samples of the last (re)adaptation
         self._k = 0
         self._t = 0.0
-        # s: time of the closest point to the last observed position (None: start from the clock)
+        # m along the path: arc length of the closest point to the last observed position
+        # (None: start from the clock's point of the path)
         self._progress: float | None = None
         self._p = self._v = self._a = NAN3
         self._v_prev: Array | None = None
@@ -169,11 +170,11 @@ class Tracker:
                 miss = np.abs(validation - p)  # max first: a wild model's square overflows
                 self._valid = self._judge(miss, monitor)
         self._p, self._v, self._a, self._v_prev = p, v, a, v
-        # searched around the progress along the path, not the clock: a lagging vehicle stays
-        # matched to its own pass on a path that loops back
-        hint = self._t if self._progress is None else self._progress + self.dt
-        progress, nearest = self.trajectory.closest(p, t_hint=hint,
-                                                    window_s=self.cfg.closest_window_s)
+        # searched within metres of the progress along the path, not about the clock: a
+        # lagging vehicle stays matched to its own pass on a path that loops back, and the
+        # search passes a hold (no length, some duration) at once
+        _, nearest, progress = self.trajectory.closest(p, s_hint=self._hint(),
+                                                       window_m=self.cfg.closest_window_m)
         self._progress = float(progress)
         self._d_prev, self._d = self._d, nearest - p
         if self.correcting:
@@ -300,8 +301,8 @@ class Tracker:
             if self._absurd(prediction):
                 fallback = True
             else:
-                _, nearest = self.trajectory.closest(prediction, t_hint=self._hint() + self.dt,
-                                                     window_s=self.cfg.closest_window_s)
+                _, nearest, _ = self.trajectory.closest(prediction, s_hint=self._hint(),
+                                                        window_m=self.cfg.closest_window_m)
                 d_pred = (nearest - prediction) * self._mask
                 c = pid(d_pred, self._d, self._integral + d_pred, self.method.gains)
         elif law == "lookahead":
@@ -339,7 +340,10 @@ class Tracker:
                        self._valid, self._due, fallback, phase)
 
     def _hint(self) -> float:
-        return self._t if self._progress is None else self._progress
+        """m along the path about which the closest point is searched."""
+        if self._progress is None:
+            return self.trajectory.arc_length(self._t)
+        return self._progress
 
     def _predict(self, now: Now, sp: Array, sp_v: Array, ref_a: Array,
                  pending: tuple[Array, Array, Array] | None = None) -> Array:
