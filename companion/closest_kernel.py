@@ -51,14 +51,13 @@ def _arc_at(t: float, ts: Array, arc: Array) -> float:  # pragma: no cover - com
 
 
 @njit(cache=True, nogil=True)
-def _one(q: Array, hint: float, window: float, ts: Array, ps: Array, arc: Array, knots: Array,
+def _one(q: Array, lo: float, hi: float, ts: Array, ps: Array, arc: Array, knots: Array,
          coeffs: Array, out_p: Array) -> tuple[float, float]:  # pragma: no cover - compiled
-    """The closest point to q (3,) into out_p; returns its time (s) and arc length (m)."""
+    """The closest point to q (3,) with arc length in [lo, hi] (m) into out_p; returns its time
+    (s) and arc length (m)."""
     n = ts.shape[0]
-    a, b = 0, n
-    if window > 0.0:
-        a = min(int(np.searchsorted(arc, hint - window, side="left")), n - 1)
-        b = max(int(np.searchsorted(arc, hint + window, side="right")), a + 1)
+    a = min(int(np.searchsorted(arc, lo, side="left")), n - 1)
+    b = max(int(np.searchsorted(arc, hi, side="right")), a + 1)
     best, i = np.inf, a
     for k in range(a, b):
         d = 0.0
@@ -93,29 +92,27 @@ def _one(q: Array, hint: float, window: float, ts: Array, ps: Array, arc: Array,
 
 
 @njit(cache=True, nogil=True)
-def closest_points(q: Array, hint: Array, window: float, follow: bool, ts: Array, ps: Array,
-                   arc: Array, knots: Array, coeffs: Array, out_t: Array, out_p: Array,
+def closest_points(q: Array, lo: Array, hi: Array, ts: Array, ps: Array, arc: Array,
+                   knots: Array, coeffs: Array, out_t: Array, out_p: Array,
                    out_s: Array) -> None:  # pragma: no cover - compiled
-    """Fill out_t (M,), out_p (M, 3), out_s (M,) for queries q (M, 3); window <= 0 searches
-    everything. With `follow` the queries are one vehicle's successive positions: each is
-    searched about the arc length found for the one before (hint[0] for the first)."""
-    h = hint[0]
+    """Fill out_t (M,), out_p (M, 3), out_s (M,) for queries q (M, 3), each searched over the
+    arc lengths [lo, hi] (m)."""
     for m in range(q.shape[0]):
-        if not follow:
-            h = hint[m]
-        out_t[m], out_s[m] = _one(q[m], h, window, ts, ps, arc, knots, coeffs, out_p[m])
-        h = out_s[m]
+        out_t[m], out_s[m] = _one(q[m], lo[m], hi[m], ts, ps, arc, knots, coeffs, out_p[m])
 
 
-def closest(q: Array, hint_m: Array | float | None, window_m: float | None, ts: Array,
-            ps: Array, arc: Array, knots: Array, coeffs: Array, *,
-            follow: bool = False) -> tuple[Array, Array, Array]:
-    """Times (M,), points (M, 3) and arc lengths (M,) of the closest points to q (..., 3)."""
+def closest(q: Array, lo: Array | None, hi: Array | None, ts: Array, ps: Array, arc: Array,
+            knots: Array, coeffs: Array) -> tuple[Array, Array, Array]:
+    """Times (M,), points (M, 3) and arc lengths (M,) of the closest points to q (..., 3) over
+    the arc lengths [lo, hi] (m, one each or one for all; None: the whole path)."""
     qf = np.ascontiguousarray(q, dtype=np.float64).reshape(-1, 3)
     m = qf.shape[0]
-    h = np.zeros(m) if hint_m is None else np.ascontiguousarray(
-        np.broadcast_to(np.asarray(hint_m, dtype=np.float64), (m,)))
+
+    def each(x: Array | None, default: float) -> Array:
+        v = np.full(m, default) if x is None else np.broadcast_to(np.asarray(x, dtype=float), (m,))
+        return np.ascontiguousarray(v, dtype=np.float64)
+
     out_t, out_p, out_s = np.empty(m), np.empty((m, 3)), np.empty(m)
-    window = -1.0 if hint_m is None or window_m is None else float(window_m)
-    closest_points(qf, h, window, follow, ts, ps, arc, knots, coeffs, out_t, out_p, out_s)
+    closest_points(qf, each(lo, -np.inf), each(hi, np.inf), ts, ps, arc, knots, coeffs,
+                   out_t, out_p, out_s)
     return out_t, out_p, out_s

@@ -108,35 +108,31 @@ class Trajectory:
         return float(np.interp(t, ts, arc))
 
     def closest(self, q: npt.ArrayLike, s_hint: npt.ArrayLike | None = None,
-                window_m: float | None = None) -> tuple[Array, Array, Array]:
+                window_m: float | None = None, s_clock: npt.ArrayLike | None = None,
+                ) -> tuple[Array, Array, Array]:
         """The paper's closest point: argmin over t of |q - p_d(t)|, for points q (..., 3).
 
         Returns the times (...), the points (..., 3) and their arc lengths (..., m). Without a
         hint the search spans the whole trajectory (the paper's argmin). With s_hint (m along
-        the path, one per point) and window_m only the path within window_m metres of arc of the
-        hint is searched: on a path that crosses or loops back, that is the point of the
-        current pass, not of another one that happens to lie nearer. The table minimum is
-        refined by Newton steps on (p_d(t) - q) . v_d(t) = 0, kept inside the neighbouring
-        table cells, so the result is the exact local minimum. Within a hold every time gives
-        the same point; the earliest is returned.
+        the path, one per point: where the vehicle was) and window_m only the path within
+        window_m metres of arc of the hint is searched: on a path that crosses or loops back,
+        that is the point of the current pass, not of another one that happens to lie nearer.
+        With s_clock (m: the desired point's progress, arc_length(t)) the span reaches from
+        the hint to it as well: a vehicle cutting a sharp corner finds its closest point on
+        the next leg, more than a window ahead of where it was, and the clock is there. The
+        table minimum is refined by Newton steps on (p_d(t) - q) . v_d(t) = 0, kept inside the
+        neighbouring table cells, so the result is the exact local minimum. Within a hold
+        every time gives the same point; the earliest is returned.
         """
         qa = np.asarray(q, dtype=float)
         shape = qa.shape[:-1]
-        hint = None if s_hint is None or window_m is None else np.asarray(s_hint, dtype=float)
-        t, p, s = closest_kernel.closest(qa, hint, window_m, *self._table, self.knots,
-                                         self._pva_coeffs)
+        lo = hi = None
+        if s_hint is not None and window_m is not None:
+            a = np.asarray(s_hint, dtype=float)
+            b = a if s_clock is None else np.asarray(s_clock, dtype=float)
+            lo, hi = np.minimum(a, b) - window_m, np.maximum(a, b) + window_m
+        t, p, s = closest_kernel.closest(qa, lo, hi, *self._table, self.knots, self._pva_coeffs)
         return t.reshape(shape), p.reshape((*shape, 3)), s.reshape(shape)
-
-    def follow(self, q: npt.ArrayLike, window_m: float, s0: float = 0.0,
-               ) -> tuple[Array, Array, Array]:
-        """The closest points of one vehicle's successive positions q (N, 3), each searched
-        within window_m of the progress found for the one before (s0, m, for the first): the
-        Tracker's search, over a whole flight at once. Returns times, points, arc lengths."""
-        qa = np.asarray(q, dtype=float).reshape(-1, 3)
-        if len(qa) == 0:
-            return np.empty(0), np.empty((0, 3)), np.empty(0)
-        return closest_kernel.closest(qa, s0, window_m, *self._table, self.knots,
-                                      self._pva_coeffs, follow=True)
 
 
 def through(waypoints: npt.ArrayLike, *, speeds: Sequence[float] | float | None = None,

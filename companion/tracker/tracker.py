@@ -170,11 +170,14 @@ class Tracker:
                 miss = np.abs(validation - p)  # max first: a wild model's square overflows
                 self._valid = self._judge(miss, monitor)
         self._p, self._v, self._a, self._v_prev = p, v, a, v
-        # searched within metres of the progress along the path, not about the clock: a
-        # lagging vehicle stays matched to its own pass on a path that loops back, and the
-        # search passes a hold (no length, some duration) at once
-        _, nearest, progress = self.trajectory.closest(p, s_hint=self._hint(),
-                                                       window_m=self.cfg.closest_window_m)
+        # searched within metres of arc of the vehicle's progress and of the clock's, not
+        # over the whole path: a lagging vehicle stays matched to its own pass on a path that
+        # loops back, the search passes a hold (no length, some duration) at once, and a
+        # vehicle cutting a corner finds the next leg where the clock already is
+        traj = self.trajectory
+        _, nearest, progress = traj.closest(p, s_hint=self._hint(),
+                                            window_m=self.cfg.closest_window_m,
+                                            s_clock=traj.arc_length(self._t))
         self._progress = float(progress)
         self._d_prev, self._d = self._d, nearest - p
         if self.correcting:
@@ -301,8 +304,9 @@ class Tracker:
             if self._absurd(prediction):
                 fallback = True
             else:
-                _, nearest, _ = self.trajectory.closest(prediction, s_hint=self._hint(),
-                                                        window_m=self.cfg.closest_window_m)
+                _, nearest, _ = self.trajectory.closest(
+                    prediction, s_hint=self._hint(), window_m=self.cfg.closest_window_m,
+                    s_clock=self.trajectory.arc_length(t_next))
                 d_pred = (nearest - prediction) * self._mask
                 c = pid(d_pred, self._d, self._integral + d_pred, self.method.gains)
         elif law == "lookahead":
