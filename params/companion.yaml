@@ -9,7 +9,7 @@ closest_window_m: 1.0        # the closest point is searched within +-this arc l
                              # vehicle's progress along the path, so that a path crossing itself is
                              # not matched to its other pass (m, not s: a hold has no length)
 flight:                      # `companion fly`'s limits
-  corridor_m: 1.5            # m off the path (or the transfer leg): the flight ends in Hold; 1.0 tripped on the shipped square (1.01 m: the closest-point bug after holds, issue 14)
+  corridor_m: 1.0            # m off the path (or the transfer leg): the flight ends in Hold (1.5 while the closest point stuck after holds, issue 14)
 limits:
   correction_max_m: 1.0            # |c|: the reference never moves further from the path
   correction_speed_max_m_s: 1.0    # |c(k+1) - c(k)| / dt: no step in the reference
