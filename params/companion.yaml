@@ -5,9 +5,9 @@
 rate_hz: 20                  # setpoint rate; the method's step k is one period (the paper's 20 Hz)
 support_k: 20                # K: samples collected before the first adaptation (the paper's K = 20)
 history_window: 2000         # samples kept for relearning (k-means prunes them to K)
-closest_window_m: 1.0        # the closest point is searched within +-this arc length (m) of the
-                             # vehicle's progress along the path, so that a path crossing itself is
-                             # not matched to its other pass (m, not s: a hold has no length)
+closest_window_m: 1.0        # m of arc: the closest point is searched from the vehicle's progress
+                             # along the path to the clock's, +-this, so that a path crossing itself
+                             # is not matched to its other pass (m, not s: a hold has no length)
 flight:                      # `companion fly`'s limits
   corridor_m: 1.0            # m off the path (or the transfer leg): the flight ends in Hold (1.5 while the closest point stuck after holds, issue 14)
 limits:
