@@ -3,10 +3,11 @@
 from __future__ import annotations
 
 import numpy as np
+import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from companion.trajectory import Trajectory, concatenate, through
+from companion.trajectory import Trajectory, concatenate, hold, through
 
 FINE = 200_001  # brute-force samples over the whole trajectory
 
@@ -81,3 +82,34 @@ def test_scalar_and_vector_paths_agree() -> None:
         # one Newton step here, two there: equal to well below a micrometre
         assert abs(float(t1) - tv[i]) < 1e-5
         assert np.allclose(p1, pv[i], atol=1e-7)
+
+
+def test_the_window_is_arc_length_so_a_hold_longer_than_it_is_passed_at_once() -> None:
+    """A 3 s hold at the corner: 0.5 m along the next leg, searched about the hold's progress,
+    the closest point is on that leg (a 1 s window in time saw only the hold; issue 14)."""
+    tr = concatenate([through([[0, 0, -1], [3, 0, -1]], speeds=1.0), hold([3, 0, -1], 3.0),
+                      through([[3, 0, -1], [3, 3, -1]], speeds=1.0)])
+    assert tr.length == pytest.approx(6.0, abs=1e-3)
+    q = np.array([3.05, 0.5, -1.0])
+    t, p, s = tr.closest(q, s_hint=tr.arc_length(4.0), window_m=1.0)  # progress: in the hold
+    assert float(t) > tr.knots[2]
+    assert np.allclose(p, [3.0, 0.5, -1.0], atol=1e-6)
+    assert float(s) == pytest.approx(3.5, abs=1e-3)
+
+
+def test_the_span_reaches_the_clock_on_a_corner_cut() -> None:
+    """Inside a sharp corner (a 150-degree turn), nearer the next leg than the last: searched
+    about the last progress alone the search stays on the last leg; with the clock's progress
+    on the next leg the span covers both, and the nearer wins."""
+    c = np.array([4.0, 0.0, -1.0])
+    back = c + 4.0 * np.array([np.cos(np.radians(150)), np.sin(np.radians(150)), 0.0])
+    tr = concatenate([through([[0, 0, -1], c], speeds=1.0), hold(c, 0.5),
+                      through([c, back], speeds=1.0)])
+    # 1.6 m from the corner, 10 degrees off the next leg: 0.28 m from it, 0.55 m from the last
+    q = c + 1.6 * np.array([np.cos(np.radians(160)), np.sin(np.radians(160)), 0.0])
+    _, p_g, s_g = tr.closest(q[None])
+    assert float(s_g[0]) > 4.0 + 1.0  # the global closest point: on the next leg, 1 m past it
+    _, _, s_old = tr.closest(q, s_hint=3.0, window_m=1.0)
+    assert float(s_old) <= 4.0  # the window about the last progress misses it
+    _, p, _ = tr.closest(q, s_hint=3.0, window_m=1.0, s_clock=5.0)
+    assert np.allclose(p, p_g[0], atol=1e-9)
