@@ -96,8 +96,10 @@ def build_parser() -> argparse.ArgumentParser:
 
     mi = sub.add_parser("mission", help="check, plot or describe mission files")
     mi_sub = mi.add_subparsers(dest="mission_command", required=True)
-    mc = mi_sub.add_parser("check", help="validate a mission (YAML or QGroundControl .plan)")
+    mc = mi_sub.add_parser("check", help="validate a mission (YAML or QGroundControl .plan) "
+                           "against the ground, the fence, its obstacles and the vehicle's limits")
     mc.add_argument("file", type=Path)
+    _check_arguments(mc)
     mp = mi_sub.add_parser("plot", help="draw a mission's path, altitude and speed")
     mp.add_argument("file", type=Path)
     mp.add_argument("--out", type=Path, help="PNG to write (default: next to the mission)")
@@ -111,6 +113,7 @@ def build_parser() -> argparse.ArgumentParser:
                        + exit_code_table() + "\n\nEvery ending after arming is also published "
                        "on the ground link as an `ended` event with its kind and reason.")
     f.add_argument("mission", type=Path, help="a mission (YAML or QGroundControl .plan)")
+    _check_arguments(f)
     f.add_argument("--url", default="udpin://0.0.0.0:14540", help="MAVSDK connection URL")
     f.add_argument("--method", default="best", choices=["none", "paper", "rule", "best"],
                    help="none: uncorrected; paper: the method as published; rule: the "
@@ -312,21 +315,43 @@ def _tune(args: argparse.Namespace) -> int:
     return 0
 
 
+def _check_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--airframe", default="hummingbird",
+                   help="whose speed, acceleration and distance limits apply "
+                   "(params/mission-limits.yaml; default hummingbird, the SITL's vehicle)")
+    p.add_argument("--strict", action="store_true",
+                   help="refuse .plan items that are otherwise skipped with a warning "
+                   "(camera, gimbal, ROI, other DO_* commands)")
+
+
 def _mission(args: argparse.Namespace) -> int:
     import json
 
     from companion.mission import Mission
-    from companion.plan import load_any
+    from companion.missioncheck import load_checked
 
     if args.mission_command == "schema":
         print(json.dumps(Mission.model_json_schema(), indent=2))
         return 0
-    mission = load_any(args.file)
-    traj = mission.trajectory()
     if args.mission_command == "check":
-        print(f"companion: {args.file}: mission {mission.name!r} is valid: {len(mission.segments)} "
-              f"segments, {traj.duration:.1f} s, end action {mission.end_action}")
+        checked = load_checked(args.file, vehicle=args.airframe, strict=args.strict)
+        mission, rep = checked.mission, checked.report
+        for w in rep.warnings:
+            print(f"companion: warning: {w}", file=sys.stderr)
+        print(f"companion: {args.file}: mission {mission.name!r} is valid for the {args.airframe}: "
+              f"{len(mission.segments)} segments, {rep.duration_s:.1f} s, end action "
+              f"{mission.end_action}")
+        for s in rep.segments:
+            if s.kind == "hold":
+                print(f"  segment {s.index}: hold {s.duration_s:.1f} s")
+            else:
+                print(f"  segment {s.index}: {s.length_m:.2f} m in {s.duration_s:.2f} s, average "
+                      f"{s.average_m_s:.2f} m/s, peak {s.peak_m_s:.2f} m/s")
         return 0
+    from companion.mission import load_mission
+    from companion.plan import import_plan
+
+    mission = import_plan(args.file).mission if args.file.suffix == ".plan" else load_mission(args.file)
     from companion.evaluation.plots import write_mission_figure
 
     out = args.out or args.file.with_suffix(".png")
@@ -340,14 +365,19 @@ def _fly(args: argparse.Namespace) -> int:
     import signal
 
     from companion.flight.fly import FlightConfig, FlightEnded, FlightResult, fly
-    from companion.plan import load_any
+    from companion.missioncheck import load_checked
 
-    mission = load_any(args.mission)  # an invalid mission is refused before anything connects
+    # an invalid or dangerous mission is refused before anything connects
+    checked = load_checked(args.mission, vehicle=args.airframe, strict=args.strict)
+    for w in checked.report.warnings:
+        print(f"companion: warning: {w}", file=sys.stderr)
+    mission = checked.mission
     mqtt = _mqtt_config(args, commands=args.mqtt_commands) if args.mqtt else None
     cfg = FlightConfig(url=args.url, mission=mission, method=args.method, model=args.model,
                        fc_profile=args.fc_profile, log_dir=args.log, vehicle=args.vehicle,
                        fault=args.fault, time_scale=args.time_scale,
-                       allow_uncorrected=args.allow_uncorrected, mqtt=mqtt)
+                       allow_uncorrected=args.allow_uncorrected, mqtt=mqtt,
+                       airframe=args.airframe)
     async def flight() -> FlightResult:
         # SIGTERM (a container stop, systemd) cancels the flight, which commands Hold first
         task = asyncio.current_task()

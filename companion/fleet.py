@@ -27,7 +27,7 @@ from pathlib import Path
 
 from companion.flight.fly import FlightError
 from companion.flight.sitlproc import Pace, SitlProcess
-from companion.plan import load_any
+from companion.missioncheck import load_checked
 from companion.yamlfile import FileError
 from sitl.faults import Fault, fault_spec, faults_from_located
 from sitl.yamlio import ParamsError, load_located
@@ -126,7 +126,7 @@ def fly_fleet(cfg: FleetConfig, progress: Callable[[str], None] = print) -> list
     """Start every SITL, then every companion at once; wait for all; stop the SITLs."""
     if cfg.n < 1:
         raise ValueError(f"--n must be at least 1, got {cfg.n}")
-    mission = load_any(cfg.mission)  # refused before anything starts
+    mission = load_checked(cfg.mission).mission  # refused before anything starts
     ks = instances(cfg.first_instance, cfg.n)
     vehicles = [f"vehicle-{k}" for k in ks]
     faults = [cfg.faults[i % len(cfg.faults)] for i in range(cfg.n)]

@@ -113,14 +113,85 @@ class Trajectory:
         return t.reshape(shape), p.reshape((*shape, 3))
 
 
-def through(waypoints: npt.ArrayLike, *, speeds: Sequence[float] | float | None = None,
-            durations: Sequence[float] | None = None, start_velocity: npt.ArrayLike | None = None,
-            end_velocity: npt.ArrayLike | None = None) -> Trajectory:
-    """Minimum-jerk segments through waypoints (N, 3), each with an average speed or a duration.
+def peak_speed(coeffs: Array, duration: float) -> float:
+    """The largest |v| (m/s) of one quintic segment (6, 3) over [0, duration]: exact, at the
+    roots of d|v|^2/dt, not a sampled maximum that could miss the peak between samples."""
+    dc = (np.arange(1, 6, dtype=float)[:, None] * coeffs[1:])  # (5, 3): v(τ) = Σ dc_i τ^i
+    speed2 = np.zeros(9)
+    for axis in range(3):
+        speed2 += np.convolve(dc[:, axis], dc[:, axis])
+    slope = np.arange(1, 9, dtype=float) * speed2[1:]  # d|v|^2/dτ, increasing powers
+    taus = [0.0, duration]
+    if np.abs(slope).max() > 0.0:
+        roots = np.roots(np.trim_zeros(slope[::-1], "f"))
+        taus += [float(r.real) for r in roots if abs(r.imag) < 1e-9 and 0.0 < r.real < duration]
+    powers = np.asarray(taus)[:, None] ** np.arange(9)
+    return float(np.sqrt(max(0.0, float((powers @ speed2).max()))))
 
-    Interior waypoints are passed at the mean of the neighbouring segment speeds along the
-    direction from the previous to the next waypoint (Catmull-Rom), with zero acceleration, so
-    velocity and acceleration are continuous. The ends are at rest unless given.
+
+# The min-jerk rest-to-rest profile peaks at 15/8 of its average speed: the longest a segment
+# timed for a cruise speed can need when it starts and ends at rest.
+REST_TO_REST_PEAK = 15.0 / 8.0
+
+
+def _cruise_duration(p0: Array, v0: Array, p1: Array, v1: Array, cruise: float) -> float | None:
+    """The shortest duration (s) whose quintic from (p0, v0) to (p1, v1) never exceeds `cruise`
+    (m/s), or None if none up to 4x the rest-to-rest one does (the ends' velocities point away).
+
+    Shorter is faster everywhere, but with moving ends a long segment can overshoot and come
+    back, so the peak is not monotonic in the duration: scan up from the average-speed bound,
+    then bisect between the last too-fast duration and the first good one."""
+    zero = np.zeros(3)
+    length = float(np.linalg.norm(p1 - p0))
+    lo = length / cruise  # the average speed can never exceed the peak
+    def ok(T: float) -> bool:
+        return peak_speed(quintic(p0, v0, zero, p1, v1, zero, T), T) <= cruise
+    if ok(lo):
+        return lo
+    for k in range(1, 161):
+        hi = lo * (1.0 + k * (4.0 * REST_TO_REST_PEAK - 1.0) / 160.0)
+        if ok(hi):
+            bad = lo * (1.0 + (k - 1) * (4.0 * REST_TO_REST_PEAK - 1.0) / 160.0)
+            for _ in range(40):  # to a relative 1e-12 of the scan step: exact for our purposes
+                mid = 0.5 * (bad + hi)
+                bad, hi = (bad, mid) if ok(mid) else (mid, hi)
+            return hi
+    return None
+
+
+def _corner_factor(three: Array) -> float:
+    """The share of the cruise speed a waypoint is passed at, by the turn it makes: 1 straight
+    on, 1/2 at a right angle, 0 turning back, (1 + cos turn) / 2; PX4 too slows into corners
+    (its corner speed also depends on MPC_ACC_HOR and the acceptance radius, not modelled)."""
+    a, b = three[1] - three[0], three[2] - three[1]
+    cos_turn = float(np.dot(a, b) / (np.linalg.norm(a) * np.linalg.norm(b)))
+    return 0.5 * (1.0 + cos_turn)
+
+
+def _as_list(x: Sequence[float | None] | float | None, n: int) -> list[float | None]:
+    if x is None or isinstance(x, float | int):
+        return [None if x is None else float(x)] * n
+    out = [None if v is None else float(v) for v in x]
+    if len(out) != n:
+        raise ValueError(f"need {n} segment timings, got {len(out)}")
+    return out
+
+
+def through(waypoints: npt.ArrayLike, *, speeds: Sequence[float | None] | float | None = None,
+            durations: Sequence[float | None] | None = None,
+            cruise: Sequence[float | None] | float | None = None,
+            start_velocity: npt.ArrayLike | None = None,
+            end_velocity: npt.ArrayLike | None = None) -> Trajectory:
+    """Minimum-jerk segments through waypoints (N, 3), each timed by exactly one of an average
+    speed (`speeds`, m/s), a duration (`durations`, s) or a cruise speed (`cruise`, m/s: PX4's
+    meaning, the speed the segment never exceeds; it peaks at exactly that speed).
+
+    Interior waypoints are passed along the direction from the previous to the next waypoint
+    (Catmull-Rom), with zero acceleration, so velocity and acceleration are continuous; at the
+    mean of the neighbouring average speeds, or, next to a cruise segment, at the lower of the
+    two (a cruise speed is a bound, not an average). The ends are at rest unless given. Where
+    a cruise segment cannot meet its bound with the speed it is entered and left at (a sharp
+    turn), the pass speeds at its ends are halved until it can: a waypoint at rest always can.
     """
     pts = np.asarray(waypoints, dtype=float)
     if pts.ndim != 2 or pts.shape[1] != 3 or len(pts) < 2:
@@ -129,33 +200,70 @@ def through(waypoints: npt.ArrayLike, *, speeds: Sequence[float] | float | None 
         raise ValueError("waypoints must be finite")
     n = len(pts) - 1
     lengths = np.linalg.norm(np.diff(pts, axis=0), axis=1)
-    if (speeds is None) == (durations is None):
-        raise ValueError("give either speeds or durations for the segments")
-    if durations is not None:
-        T = np.broadcast_to(np.asarray(durations, dtype=float), (n,)).copy()
-        seg_speed = lengths / T
-    else:
-        sp = np.broadcast_to(np.asarray(speeds, dtype=float), (n,)).copy()
-        if (sp <= 0).any():
-            raise ValueError(f"segment speeds must be positive, got {sp}")
-        T = lengths / sp
-        seg_speed = sp
-    if (T <= 0).any() or not np.isfinite(T).all():
-        raise ValueError(f"every segment needs a positive duration (repeated waypoint?), got {T}")
+    if speeds is None and durations is None and cruise is None:
+        raise ValueError("give speeds, durations or cruise speeds for the segments")
+    avg, dur, cru = _as_list(speeds, n), _as_list(durations, n), _as_list(cruise, n)
+    T = np.full(n, np.nan)
+    seg_speed = np.zeros(n)  # the speed an interior waypoint is passed at, from each side
+    for i in range(n):
+        given = [v for v in (avg[i], dur[i], cru[i]) if v is not None]
+        if len(given) != 1:
+            raise ValueError(f"segment {i}: give exactly one of a speed, a duration or a cruise "
+                             "speed")
+        if given[0] <= 0 or not math.isfinite(given[0]):
+            raise ValueError(f"segment {i}: timing must be positive and finite, got {given[0]}")
+        if lengths[i] <= 1e-9:
+            raise ValueError(f"segment {i} has no length (repeated waypoint?)")
+        d_i, a_i, c_i = dur[i], avg[i], cru[i]
+        if d_i is not None:
+            T[i] = d_i
+        elif a_i is not None:
+            T[i] = lengths[i] / a_i
+        seg_speed[i] = c_i if c_i is not None else lengths[i] / T[i]
     vel = np.zeros((n + 1, 3))
     for i in range(1, n):
         d = pts[i + 1] - pts[i - 1]
         norm = float(np.linalg.norm(d))
         if norm > 1e-9:
-            vel[i] = d / norm * 0.5 * (seg_speed[i - 1] + seg_speed[i])
+            either_cruise = cru[i - 1] is not None or cru[i] is not None
+            s = (min(seg_speed[i - 1], seg_speed[i]) * _corner_factor(pts[i - 1:i + 2])
+                 if either_cruise else 0.5 * (seg_speed[i - 1] + seg_speed[i]))
+            vel[i] = d / norm * s
     if start_velocity is not None:
         vel[0] = np.asarray(start_velocity, dtype=float)
     if end_velocity is not None:
         vel[-1] = np.asarray(end_velocity, dtype=float)
+    _time_cruise_segments(pts, vel, T, cru)
     zero = np.zeros(3)
     coeffs = np.stack([quintic(pts[i], vel[i], zero, pts[i + 1], vel[i + 1], zero, float(T[i]))
                        for i in range(n)])
     return Trajectory(np.concatenate([[0.0], np.cumsum(T)]), coeffs)
+
+
+def _time_cruise_segments(pts: Array, vel: Array, T: Array, cru: list[float | None]) -> None:
+    """Durations of the cruise segments (in T, in place), slowing interior passes (in vel) where
+    a segment cannot keep to its cruise speed otherwise."""
+    n = len(T)
+    for _ in range(60):  # each failure halves a pass speed: 60 halvings reach rest
+        failed = False
+        for i in range(n):
+            c = cru[i]
+            if c is None:
+                continue
+            d = _cruise_duration(pts[i], vel[i], pts[i + 1], vel[i + 1], c)
+            if d is None:
+                if i > 0:
+                    vel[i] *= 0.5
+                if i + 1 < n:
+                    vel[i + 1] *= 0.5
+                if not (i > 0 or i + 1 < n):
+                    raise ValueError(f"segment {i}: its end velocities exceed the cruise speed")
+                failed = True
+                break
+            T[i] = d
+        if not failed:
+            return
+    raise ValueError("could not time the cruise segments (end velocities too fast)")
 
 
 def hold(point: npt.ArrayLike, duration: float) -> Trajectory:

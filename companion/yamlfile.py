@@ -50,6 +50,16 @@ def locate(path: str | Path, root: yaml.Node | None, keys: Sequence[str | int]) 
     return f"{path}:{line if line is not None else '?'}: {dotted}"
 
 
+def first_error(exc: ValidationError) -> tuple[list[str | int], str]:
+    """The first of pydantic's errors as (key path, message): its message only, never the
+    library's full text with its errors.pydantic.dev links."""
+    errors = exc.errors()
+    err = errors[0]
+    loc = [k for k in err["loc"] if k not in ("waypoint", "hold")]  # union tags
+    more = f" (and {len(errors) - 1} more)" if len(errors) > 1 else ""
+    return loc, str(err["msg"]).removeprefix("Value error, ") + more
+
+
 def validated(cls: type[M], data: Any, path: str | Path, root: yaml.Node | None,
               what: str) -> M:
     """`data` checked against the pydantic model `cls`; the first error names file, line, key."""
@@ -58,8 +68,5 @@ def validated(cls: type[M], data: Any, path: str | Path, root: yaml.Node | None,
     try:
         return cls.model_validate(data)
     except ValidationError as exc:
-        err = exc.errors()[0]
-        loc = [k for k in err["loc"] if k not in ("waypoint", "hold")]  # union tags
-        more = f" (and {len(exc.errors()) - 1} more)" if len(exc.errors()) > 1 else ""
-        msg = str(err["msg"]).removeprefix("Value error, ")
-        raise FileError(f"{locate(path, root, loc)}: {msg}{more}") from None
+        loc, msg = first_error(exc)
+        raise FileError(f"{locate(path, root, loc)}: {msg}") from None

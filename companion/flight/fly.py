@@ -53,6 +53,7 @@ from companion.flight.supervisor import (
 from companion.ground.mqtt import GroundLink, MqttConfig
 from companion.learning.model import Model, ModelError, load_model
 from companion.mission import Mission
+from companion.missioncheck import DEFAULT_VEHICLE, check_mission, load_limits
 from companion.tracker import Command, Relearned, Tracker
 from companion.trajectory import through
 
@@ -92,6 +93,7 @@ class FlightConfig:
     allow_uncorrected: bool = False  # fly method none when the model cannot be loaded
     mqtt: MqttConfig | None = None  # the ground link, off unless configured
     corridor_m: float | None = None  # deviation corridor about the path (None: params' flight)
+    airframe: str = DEFAULT_VEHICLE  # whose limits the mission is checked against (before arming)
 
 
 @dataclass(frozen=True)
@@ -120,6 +122,10 @@ def prepare(cfg: FlightConfig) -> tuple[Tracker, str]:
     """The Tracker for this flight, or FlightError before anything flies."""
     if cfg.method not in METHODS:
         raise FlightError(f"unknown method {cfg.method!r} ({', '.join(METHODS)})")
+    report = check_mission(cfg.mission, load_limits(cfg.airframe),
+                           lambda keys: f"mission {cfg.mission.name}: {'.'.join(map(str, keys))}")
+    if report.errors:  # the CLI has said it by file and line already; a library caller hears it here
+        raise FlightError("refusing to take off: " + "; ".join(report.errors))
     tcfg = load_tracker_config()
     method_name = cfg.method
     model: Model | None = None
