@@ -116,6 +116,10 @@ def _segment_samples(traj: Trajectory, j: int) -> tuple[np.ndarray, np.ndarray, 
     return traj.sample(t)
 
 
+def _height(up: float) -> str:
+    return f"{up:.2f} m above home" if up >= 0 else f"{-up:.2f} m below home"
+
+
 def _keys(seg: object, i: int) -> list[str | int]:
     return ["segments", i, "to"] if isinstance(seg, Waypoint) else ["segments", i]
 
@@ -132,10 +136,11 @@ def check_mission(mission: Mission, limits: Limits, locate: Locator) -> CheckRep
     start = mission.start_ned
     up0 = -float(start[2])
     if up0 < limits.clearance_min_m:
-        sign = (f" (NED: z = {start[2]:+.2f} m is {'below' if start[2] > 0 else 'above'} home; "
-                f"up is negative z, write {-abs(float(start[2])):.1f})" if start[2] >= 0 else "")
-        err(f"{locate(['start'])}: the start is {up0:.2f} m above home, under the minimum "
-            f"clearance {limits.clearance_min_m} m{sign}")
+        z = float(start[2])
+        sign = (f" (NED: z = {z:+.2f} m is down; z = {-z:.2f} would be {z:.2f} m above home)"
+                if z > 0 else "")
+        err(f"{locate(['start'])}: the start is {_height(up0)}, under the minimum clearance "
+            f"{limits.clearance_min_m} m{sign}")
     to = mission.takeoff_altitude_m
     if to < limits.clearance_min_m or to > ceiling:
         err(f"{locate(['takeoff_altitude_m'])}: takeoff altitude {to} m is outside "
@@ -176,9 +181,9 @@ def _check_segment(rep: CheckReport, mission: Mission, traj: Trajectory, i: int,
         return
     up = -p[:, 2]
     if up.min() < limits.clearance_min_m:
-        below = " (NED: positive z is below home)" if seg.to[2] > 0 and mission.frame == "ned" else ""
-        err(f"{where}: the path comes down to {up.min():.2f} m above home, under the minimum "
-            f"clearance {limits.clearance_min_m} m{below}")
+        err(f"{where}: the path comes down to {_height(float(up.min()))}, under the minimum "
+            f"clearance {limits.clearance_min_m} m (NED z {-float(up.min()):+.2f} m: down is "
+            "positive)")
     if up.max() > ceiling:
         err(f"{where}: the path climbs to {up.max():.1f} m above home, over the fence ceiling "
             f"(GF_MAX_VER_DIST {limits.fence_ceiling_m} m less {limits.fence_margin_m} m)")

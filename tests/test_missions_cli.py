@@ -93,4 +93,4 @@ def test_plan_with_unsupported_items_is_refused(tmp_path: Path) -> None:
     f.write_text(json.dumps(doc))
     res = companion("mission", "check", str(f))
     assert res.returncode == 2
-    assert "mission.items[1]: command 31 is not read" in res.stderr
+    assert "mission.items[1]: command 31 (MAV_CMD_NAV_LOITER_TO_ALT) is not read" in res.stderr
