@@ -1,0 +1,75 @@
+"""Three real QGroundControl plans (tests/data/plans, sources in tests/data/README.md) imported and
+flown against `sitl run` over MAVLink, scaled down so that each flies in under a minute."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import pytest
+from pymavlink.dialects.v20 import common as mav
+
+from companion.flight.fly import FlightConfig, fly
+from companion.mission import Mission
+from companion.missioncheck import check_mission, load_limits
+from companion.plan import import_plan
+from tests.mavclient import MavClient
+from tests.support import sitl_process
+
+pytestmark = pytest.mark.mavlink
+PLANS = Path(__file__).resolve().parent / "data" / "plans"
+SPEED = 2.0  # simulated s per wall s, as the other flights (tests/test_fly_e2e.py)
+RETURN_ALT_M = 3.0  # RTL_RETURN_ALT for the scaled plans (PX4's 60 m default is for full size)
+
+# (plan, horizontal scale, altitude scale, speed scale): the plans' legs are 70-230 m at 20-50 m
+# and 5 m/s; scaled to legs of 3-8 m at 2-2.5 m and 1 m/s, the plan's shape and order kept.
+FLOWN = [
+    ("mavsdk-qgroundcontrol_sample.plan", 1 / 20, 1 / 20, 1 / 5),
+    ("qgc-simple_square.plan", 1 / 40, 1 / 10, 1 / 5),
+    ("mavsdk-qgroundcontrol_sample_with_survey.plan", 1 / 10, 1 / 20, 1 / 5),
+]
+
+
+def scaled(m: Mission, horizontal: float, vertical: float, speed: float) -> Mission:
+    """The mission with north and east times `horizontal`, altitudes times `vertical`, speeds
+    times `speed` (holds kept)."""
+    def point(p: Any) -> list[float]:
+        return [p[0] * horizontal, p[1] * horizontal, p[2] * vertical]
+
+    data = m.model_dump()
+    data["start"] = point(data["start"])
+    data["takeoff_altitude_m"] *= vertical
+    for seg in data["segments"]:
+        if "to" in seg:
+            seg["to"] = point(seg["to"])
+            if seg["speed_m_s"] is not None:
+                seg["speed_m_s"] *= speed
+    data["name"] = f"{m.name}-scaled"
+    return Mission.model_validate(data)
+
+
+@pytest.mark.parametrize(("name", "horizontal", "vertical", "speed"), FLOWN,
+                         ids=[f[0].removesuffix(".plan") for f in FLOWN])
+async def test_a_real_qgc_plan_flies_on_the_sitl(name: str, horizontal: float, vertical: float,
+                                                 speed: float, tmp_path: Path) -> None:
+    """Imported (frames, skipped camera items, survey expanded, RTL), checked, flown with best."""
+    imported = import_plan(PLANS / name)
+    mission = scaled(imported.mission, horizontal, vertical, speed)
+    report = check_mission(mission, load_limits(), lambda keys: str(keys))
+    assert not report.errors, report.errors
+    with sitl_process(speed=SPEED) as sitl:
+        gcs = MavClient(sitl.gcs_port)
+        try:
+            gcs.mav.param_set_send(sitl.system_id, 1, b"RTL_RETURN_ALT", RETURN_ALT_M,
+                                   mav.MAV_PARAM_TYPE_REAL32)
+            gcs.recv("PARAM_VALUE", 5.0)
+        finally:
+            gcs.close()
+        cfg = FlightConfig(url=sitl.mavsdk_url, mission=mission, method="best",
+                           log_dir=tmp_path, vehicle="hummingbird", time_scale=SPEED)
+        r = await fly(cfg)
+    print(f"{name}: {len(mission.segments)} segments, {report.duration_s:.1f} s, end "
+          f"{mission.end_action}: average deviation {r.avg_dev_cm:.2f} cm, max {r.max_dev_cm:.2f} cm")
+    assert r.ended_by == "mission"
+    assert r.steps >= report.duration_s / 0.05
+    assert r.avg_dev_cm < 3.0, r  # no fault: as the shipped missions (tests/test_fly_e2e.py)
