@@ -3,12 +3,16 @@ flown against `sitl run` over MAVLink, scaled down so that each flies in under a
 
 from __future__ import annotations
 
+import json
+import math
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 import pytest
 from pymavlink.dialects.v20 import common as mav
 
+from companion.flight.flightlog import read_log
 from companion.flight.fly import FlightConfig, fly
 from companion.mission import Mission
 from companion.missioncheck import check_mission, load_limits
@@ -21,12 +25,13 @@ PLANS = Path(__file__).resolve().parent / "data" / "plans"
 SPEED = 2.0  # simulated s per wall s, as the other flights (tests/test_fly_e2e.py)
 RETURN_ALT_M = 3.0  # RTL_RETURN_ALT for the scaled plans (PX4's 60 m default is for full size)
 
-# (plan, horizontal scale, altitude scale, speed scale): the plans' legs are 70-230 m at 20-50 m
-# and 5 m/s; scaled to legs of 3-8 m at 2-2.5 m and 1 m/s, the plan's shape and order kept.
+# (plan, horizontal scale, altitude scale, speed scale, SITL instance): the plans' legs are
+# 70-230 m at 20-50 m and 5 m/s; scaled to legs of 1-10 m at 2-2.5 m and 1 m/s, the plan's
+# shape and order kept. Instances 12-14: ports (14552+, 14592+, 18582+) no other test uses.
 FLOWN = [
-    ("mavsdk-qgroundcontrol_sample.plan", 1 / 20, 1 / 20, 1 / 5),
-    ("qgc-simple_square.plan", 1 / 40, 1 / 10, 1 / 5),
-    ("mavsdk-qgroundcontrol_sample_with_survey.plan", 1 / 10, 1 / 20, 1 / 5),
+    ("mavsdk-qgroundcontrol_sample.plan", 1 / 20, 1 / 20, 1 / 5, 12),
+    ("qgc-simple_square.plan", 1 / 40, 1 / 10, 1 / 5, 13),
+    ("mavsdk-qgroundcontrol_sample_with_survey.plan", 1 / 10, 1 / 20, 1 / 5, 14),
 ]
 
 
@@ -48,16 +53,20 @@ def scaled(m: Mission, horizontal: float, vertical: float, speed: float) -> Miss
     return Mission.model_validate(data)
 
 
-@pytest.mark.parametrize(("name", "horizontal", "vertical", "speed"), FLOWN,
+@pytest.mark.parametrize(("name", "horizontal", "vertical", "speed", "instance"), FLOWN,
                          ids=[f[0].removesuffix(".plan") for f in FLOWN])
 async def test_a_real_qgc_plan_flies_on_the_sitl(name: str, horizontal: float, vertical: float,
-                                                 speed: float, tmp_path: Path) -> None:
-    """Imported (frames, skipped camera items, survey expanded, RTL), checked, flown with best."""
+                                                 speed: float, instance: int,
+                                                 tmp_path: Path) -> None:
+    """Imported (frames, skipped camera items, survey expanded, RTL), checked, and flown
+    uncorrected: what is tested is the path the import makes, not the correction (with best,
+    the survey's parallel passes once drew the correction off the path: see the note of
+    issue 14, the Tracker's part)."""
     imported = import_plan(PLANS / name)
     mission = scaled(imported.mission, horizontal, vertical, speed)
-    report = check_mission(mission, load_limits(), lambda keys: str(keys))
+    report = check_mission(mission, load_limits(), str)
     assert not report.errors, report.errors
-    with sitl_process(speed=SPEED) as sitl:
+    with sitl_process(speed=SPEED, instance=instance) as sitl:
         gcs = MavClient(sitl.gcs_port)
         try:
             gcs.mav.param_set_send(sitl.system_id, 1, b"RTL_RETURN_ALT", RETURN_ALT_M,
@@ -65,11 +74,41 @@ async def test_a_real_qgc_plan_flies_on_the_sitl(name: str, horizontal: float, v
             gcs.recv("PARAM_VALUE", 5.0)
         finally:
             gcs.close()
-        cfg = FlightConfig(url=sitl.mavsdk_url, mission=mission, method="best",
+        cfg = FlightConfig(url=sitl.mavsdk_url, mission=mission, method="none",
                            log_dir=tmp_path, vehicle="hummingbird", time_scale=SPEED)
         r = await fly(cfg)
     print(f"{name}: {len(mission.segments)} segments, {report.duration_s:.1f} s, end "
           f"{mission.end_action}: average deviation {r.avg_dev_cm:.2f} cm, max {r.max_dev_cm:.2f} cm")
     assert r.ended_by == "mission"
     assert r.steps >= report.duration_s / 0.05
-    assert r.avg_dev_cm < 3.0, r  # no fault: as the shipped missions (tests/test_fly_e2e.py)
+    # the track flew through the plan's own waypoints, computed here from the JSON (not from
+    # the Mission): a frame, sign or axis error puts them metres away at this scale; the bound
+    # is half the 1.5 m corridor, above the cascade's lag at the corners (41 cm measured)
+    _, cols = read_log(r.log)
+    track = np.stack([cols["p_x"], cols["p_y"], cols["p_z"]], axis=1)
+    for where, ned in plan_waypoints(PLANS / name, horizontal, vertical):
+        miss = float(np.linalg.norm(track - ned, axis=1).min())
+        assert miss < 0.75, f"{where}: the track passes {miss:.2f} m from {ned}"
+
+
+def plan_waypoints(path: Path, horizontal: float, vertical: float) -> list[tuple[str, np.ndarray]]:
+    """NAV_WAYPOINT positions of a frame-3 plan (surveys' generated items included), in scaled
+    local NED metres about the plan's home (equirectangular, as QGC's own flat-earth maths)."""
+    mission = json.loads(path.read_text())["mission"]
+    lat0, lon0, _ = mission["plannedHomePosition"]
+    out = []
+
+    def visit(items: list[dict[str, Any]], prefix: str) -> None:
+        for i, it in enumerate(items):
+            if it["type"] == "ComplexItem":
+                visit(it["TransectStyleComplexItem"]["Items"], f"{prefix}[{i}].Items")
+            elif it["command"] == 16:
+                assert it["frame"] == 3
+                lat, lon, alt = it["params"][4:7]
+                north = math.radians(lat - lat0) * 6_371_000.0
+                east = math.radians(lon - lon0) * 6_371_000.0 * math.cos(math.radians(lat0))
+                out.append((f"{prefix}[{i}]", np.array([north * horizontal, east * horizontal,
+                                                        -alt * vertical])))
+
+    visit(mission["items"], "items")
+    return out
