@@ -106,7 +106,6 @@ class _Reader:
     takeoff_alt: float | None = None
     takeoff_item: str = "mission.items (no takeoff item)"
     end_action: str = "hold"
-    end_item: str | None = None
     segments: list[dict[str, Any]] = field(default_factory=list)
     item_of_segment: list[str] = field(default_factory=list)
     speed_of_segment: list[str] = field(default_factory=list)
@@ -179,16 +178,16 @@ class _Reader:
             if hold_s > 0:  # param 1: hold time (s), for a waypoint and a loiter-time alike
                 self.add(where, {"hold_s": float(hold_s)})
         elif cmd in (NAV_LAND, NAV_RETURN_TO_LAUNCH):
-            self.end(where, cmd, frame, params)
+            self.end(where, cmd, params)
             return False
         elif cmd in SKIPPED:
-            self.skip(where, f"{command_name(cmd)}")
+            self.skip(where, command_name(cmd))
         elif cmd in PATH_CHANGING_DO or not (isinstance(cmd, int) and cmd in DO_RANGE):
             raise self.fail(where, f"{command_name(cmd)} is not read: it changes the path in a way "
                             "this import does not model (takeoff 22, waypoint 16, loiter time 19, "
                             "land 21, return 20, change speed 178 are read)")
         else:
-            self.skip(where, f"{command_name(cmd)}")
+            self.skip(where, command_name(cmd))
         return True
 
     def change_speed(self, where: str, params: list[Any]) -> None:
@@ -200,8 +199,7 @@ class _Reader:
         else:
             self.speed, self.speed_source = float(speed), where
 
-    def end(self, where: str, cmd: int, frame: Any, params: list[Any]) -> None:
-        self.end_item = where
+    def end(self, where: str, cmd: int, params: list[Any]) -> None:
         if cmd == NAV_RETURN_TO_LAUNCH:
             self.end_action = "return"
             return

@@ -86,9 +86,12 @@ async def test_a_real_qgc_plan_flies_on_the_sitl(name: str, horizontal: float, v
     # is half the 1.5 m corridor, above the cascade's lag at the corners (41 cm measured)
     _, cols = read_log(r.log)
     track = np.stack([cols["p_x"], cols["p_y"], cols["p_z"]], axis=1)
-    for where, ned in plan_waypoints(PLANS / name, horizontal, vertical):
-        miss = float(np.linalg.norm(track - ned, axis=1).min())
-        assert miss < 0.75, f"{where}: the track passes {miss:.2f} m from {ned}"
+    misses = {where: float(np.linalg.norm(track - ned, axis=1).min())
+              for where, ned in plan_waypoints(PLANS / name, horizontal, vertical)}
+    print(f"{name}: the track's nearest pass to the plan's {len(misses)} waypoints: at most "
+          f"{max(misses.values()) * 100:.1f} cm")
+    for where, miss in misses.items():
+        assert miss < 0.75, f"{where}: the track passes {miss:.2f} m from it"
 
 
 def plan_waypoints(path: Path, horizontal: float, vertical: float) -> list[tuple[str, np.ndarray]]:
