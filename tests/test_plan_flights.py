@@ -13,7 +13,7 @@ import pytest
 from pymavlink.dialects.v20 import common as mav
 
 from companion.flight.flightlog import read_log
-from companion.flight.fly import FlightConfig, fly
+from companion.flight.fly import FlightConfig, FlightError, fly
 from companion.mission import Mission
 from companion.missioncheck import check_mission, load_limits
 from companion.plan import import_plan
@@ -115,3 +115,27 @@ def plan_waypoints(path: Path, horizontal: float, vertical: float) -> list[tuple
 
     visit(mission["items"], "items")
     return out
+
+
+async def test_the_autopilots_own_fence_refuses_a_mission_before_arming(tmp_path: Path) -> None:
+    """The offline check knows the SITL's default fence (500 m); a ground station set
+    GF_MAX_HOR_DIST to 20 m: a mission 30 m out is refused after connecting, never armed."""
+    mission = Mission.model_validate({"name": "out", "start": [0, 0, -2], "segments": [
+        {"to": [30, 0, -2], "speed_m_s": 2.0}]})
+    assert not check_mission(mission, load_limits(), str).errors  # fine for the defaults
+    with sitl_process(speed=SPEED, instance=15) as sitl:
+        gcs = MavClient(sitl.gcs_port)
+        try:
+            gcs.mav.param_set_send(sitl.system_id, 1, b"GF_MAX_HOR_DIST", 20.0,
+                                   mav.MAV_PARAM_TYPE_REAL32)
+            gcs.recv("PARAM_VALUE", 5.0)
+            cfg = FlightConfig(url=sitl.mavsdk_url, mission=mission, method="none",
+                               log_dir=tmp_path, time_scale=SPEED)
+            with pytest.raises(FlightError, match=r"refusing to take off: the mission against the "
+                               r"autopilot's geofence \(GF_MAX_HOR_DIST 20 m, GF_MAX_VER_DIST 120 m\)"
+                               r": mission out: segments.0.to: the path reaches 30 m from home"):
+                await fly(cfg)
+            hb = gcs.recv("HEARTBEAT", 5.0, every=gcs.heartbeat)
+        finally:
+            gcs.close()
+    assert not hb.base_mode & mav.MAV_MODE_FLAG_SAFETY_ARMED  # it never armed

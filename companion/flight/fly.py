@@ -243,6 +243,24 @@ async def _ended_before_mission(fc: FCLink, sup: Supervisor, command: str,
     return FlightResult(path, nan, nan, nan, 0, 0, nan, method, ended_by=f"ground: {command}")
 
 
+async def _check_fence(fc: FCLink, cfg: FlightConfig) -> None:
+    """The mission against the connected autopilot's own geofence, before arming (the offline
+    check knows only the SITL's defaults). An autopilot that does not answer keeps those."""
+    try:
+        horizontal, vertical = await fc.geofence()
+    except LinkError as exc:
+        log.warning("the autopilot's geofence is unknown (%s): checked against the defaults", exc)
+        return
+    limits = replace(load_limits(cfg.airframe), fence_horizontal_m=horizontal,
+                     fence_ceiling_m=vertical)
+    report = check_mission(cfg.mission, limits,
+                           lambda keys: f"mission {cfg.mission.name}: {'.'.join(map(str, keys))}")
+    if report.errors:
+        raise FlightError("refusing to take off: the mission against the autopilot's geofence "
+                          f"(GF_MAX_HOR_DIST {horizontal:g} m, GF_MAX_VER_DIST {vertical:g} m): "
+                          + "; ".join(report.errors))
+
+
 async def _fly(cfg: FlightConfig, tracker: Tracker, method_name: str,
                relearner: Relearner | None, say: Callable[[str], None],
                ground: GroundLink | None, ground_task: asyncio.Task[None] | None) -> FlightResult:
@@ -257,6 +275,7 @@ async def _fly(cfg: FlightConfig, tracker: Tracker, method_name: str,
         early = ground.take_command() if ground is not None else None
         if early is not None:  # accepted while connecting: refused here, before anything flies
             raise FlightError(f"ground command {early!r} before take-off: not taking off")
+        await _check_fence(fc, cfg)
         stage("connected", f"connected to {cfg.url}; arming and taking off to "
               f"{mission.takeoff_altitude_m} m")
         try:  # a ground command ends take-off and the offboard start at once

@@ -28,6 +28,7 @@ from mavsdk.asyncio import ComponentType, Configuration, Mavsdk
 from mavsdk.asyncio.plugins.action import ActionAsync
 from mavsdk.asyncio.plugins.mavlink_direct import MavlinkDirectAsync
 from mavsdk.asyncio.plugins.offboard import OffboardAsync, PositionNedYaw, VelocityNedYaw
+from mavsdk.asyncio.plugins.param import ParamAsync
 from mavsdk.asyncio.plugins.telemetry import TelemetryAsync
 
 from companion.flight.clock import AutopilotClock
@@ -98,6 +99,7 @@ class FCLink:
         self.telemetry: TelemetryAsync | None = None
         self.action: ActionAsync | None = None
         self.offboard: OffboardAsync | None = None
+        self.param: ParamAsync | None = None
         self.armed_by_us = False  # the arm request was accepted: from here a failure must land
         self._released = False  # offboard given up to someone else: nothing is sent any more
 
@@ -120,6 +122,7 @@ class FCLink:
         self.telemetry, self.action = TelemetryAsync(system), ActionAsync(system)
         self.offboard = OffboardAsync(system)
         self.direct = MavlinkDirectAsync(system)
+        self.param = ParamAsync(system)
         self._start_streams()
         with contextlib.suppress(Exception):  # an autopilot may refuse: its default rate serves
             await self.telemetry.set_rate_position_velocity_ned(self.telemetry_rate_hz)
@@ -216,6 +219,15 @@ class FCLink:
             name = getattr(result, "name", result)
             raise LinkError(f"{what} refused: {name or exc}",
                             unanswered=name in ("TIMEOUT", "NO_SYSTEM", "CONNECTION_ERROR")) from None
+
+    async def geofence(self) -> tuple[float, float]:
+        """The autopilot's own fence (m): GF_MAX_HOR_DIST and GF_MAX_VER_DIST, 0 disabled."""
+        assert self.param is not None
+        p = self.param
+        # 3 s each: on a lossy link the flight goes on with the defaults rather than wait
+        horizontal = await self._request("GF_MAX_HOR_DIST", p.get_param_float("GF_MAX_HOR_DIST"), 3.0)
+        vertical = await self._request("GF_MAX_VER_DIST", p.get_param_float("GF_MAX_VER_DIST"), 3.0)
+        return float(horizontal), float(vertical)
 
     async def wait_until(self, what: str, predicate: Any, timeout_s: float) -> None:
         deadline = time.monotonic() + timeout_s
