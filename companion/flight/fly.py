@@ -53,6 +53,7 @@ from companion.flight.supervisor import (
 from companion.ground.mqtt import GroundLink, MqttConfig
 from companion.learning.model import Model, ModelError, load_model
 from companion.mission import Mission
+from companion.missioncheck import DEFAULT_VEHICLE, check_mission, load_limits
 from companion.tracker import Command, Relearned, Tracker
 from companion.trajectory import through
 
@@ -95,6 +96,7 @@ class FlightConfig:
     # more `# key: value` lines for the flight log, what the caller knows and the companion
     # cannot (the demo: the fault's description and onset, from the SITL it started)
     log_meta: tuple[tuple[str, str], ...] = ()
+    airframe: str = DEFAULT_VEHICLE  # whose limits the mission is checked against (before arming)
 
 
 @dataclass(frozen=True)
@@ -123,6 +125,10 @@ def prepare(cfg: FlightConfig) -> tuple[Tracker, str]:
     """The Tracker for this flight, or FlightError before anything flies."""
     if cfg.method not in METHODS:
         raise FlightError(f"unknown method {cfg.method!r} ({', '.join(METHODS)})")
+    report = check_mission(cfg.mission, load_limits(cfg.airframe),
+                           lambda keys: f"mission {cfg.mission.name}: {'.'.join(map(str, keys))}")
+    if report.errors:  # the CLI has said it by file and line already; a library caller hears it here
+        raise FlightError("refusing to take off: " + "; ".join(report.errors))
     tcfg = load_tracker_config()
     method_name = cfg.method
     model: Model | None = None
@@ -240,6 +246,24 @@ async def _ended_before_mission(fc: FCLink, sup: Supervisor, command: str,
     return FlightResult(path, nan, nan, nan, 0, 0, nan, method, ended_by=f"ground: {command}")
 
 
+async def _check_fence(fc: FCLink, cfg: FlightConfig) -> None:
+    """The mission against the connected autopilot's own geofence, before arming (the offline
+    check knows only the SITL's defaults). An autopilot that does not answer keeps those."""
+    try:
+        horizontal, vertical = await fc.geofence()
+    except LinkError as exc:
+        log.warning("the autopilot's geofence is unknown (%s): checked against the defaults", exc)
+        return
+    limits = replace(load_limits(cfg.airframe), fence_horizontal_m=horizontal,
+                     fence_ceiling_m=vertical)
+    report = check_mission(cfg.mission, limits,
+                           lambda keys: f"mission {cfg.mission.name}: {'.'.join(map(str, keys))}")
+    if report.errors:
+        raise FlightError("refusing to take off: the mission against the autopilot's geofence "
+                          f"(GF_MAX_HOR_DIST {horizontal:g} m, GF_MAX_VER_DIST {vertical:g} m): "
+                          + "; ".join(report.errors))
+
+
 async def _fly(cfg: FlightConfig, tracker: Tracker, method_name: str,
                relearner: Relearner | None, say: Callable[[str], None],
                ground: GroundLink | None, ground_task: asyncio.Task[None] | None) -> FlightResult:
@@ -254,6 +278,7 @@ async def _fly(cfg: FlightConfig, tracker: Tracker, method_name: str,
         early = ground.take_command() if ground is not None else None
         if early is not None:  # accepted while connecting: refused here, before anything flies
             raise FlightError(f"ground command {early!r} before take-off: not taking off")
+        await _check_fence(fc, cfg)
         stage("connected", f"connected to {cfg.url}; arming and taking off to "
               f"{mission.takeoff_altitude_m} m")
         try:  # a ground command ends take-off and the offboard start at once
