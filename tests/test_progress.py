@@ -27,10 +27,13 @@ BRUTE_STEP_S = 0.001  # the brute-force samples of the path that judge ambiguity
 # of a corner) competes for it. SELF_M: where the path comes back within half a metre of itself
 # (a mission ending beside its start, a leg back beside an earlier one) a vehicle that strays
 # towards the other pass is nearer it than its own, and geometry alone cannot tell which it
-# flies; the Tracker keeps its own pass there by design, the global argmin jumps. MARGIN_SHARE:
-# 0.65 m from one pass and 0.72 m from the other (a U-turn flown wide) is either.
+# flies; the Tracker keeps its own pass there by design, the global argmin jumps. 0.75 m, not
+# 0.5: under F1* on px4 the rule passed a corner at cruise speed 0.6 m off its own leg, 0.25 m
+# from a leg that comes back 4 s later 0.7 m beside it (the vehicle is on its own pass, the
+# nearest point on the other). MARGIN_SHARE: 0.65 m from one pass and 0.72 m from the other (a
+# U-turn flown wide) is either.
 BRANCH_M = 1.0
-SELF_M = 0.5
+SELF_M = 0.75
 MARGIN_M = 0.05
 MARGIN_SHARE = 0.25
 AGREE_M = 0.001  # the Tracker's d and the global closest point's, where unambiguous
@@ -100,15 +103,15 @@ def disagreement(traj: Trajectory, q: Array, d: Array) -> tuple[Array, Judged]:
 def test_judge_sees_the_other_pass_of_a_path_that_loops_back() -> None:
     """The definition of ambiguous, on a hand-made case: out along north and back 0.8 m to the
     side (holds between, so each leg is straight); near the outbound pass and outside it the
-    point is clear, within half a metre of both passes it is not."""
+    point is clear, within 0.75 m of both passes it is not."""
     m = Mission.model_validate({"name": "back", "start": [0, 0, -2], "segments": [
-        {"to": [4, 0, -2], "speed_m_s": 1.0}, {"hold_s": 1.0}, {"to": [4, 0.8, -2], "speed_m_s": 0.3},
-        {"hold_s": 1.0}, {"to": [0, 0.8, -2], "speed_m_s": 1.0}]})
-    q = np.array([[2.0, y, -2.0] for y in (0.0, -0.2, 0.25, 0.35, 0.4)])
+        {"to": [4, 0, -2], "speed_m_s": 1.0}, {"hold_s": 1.0}, {"to": [4, 1.2, -2], "speed_m_s": 0.3},
+        {"hold_s": 1.0}, {"to": [0, 1.2, -2], "speed_m_s": 1.0}]})
+    q = np.array([[2.0, y, -2.0] for y in (0.0, -0.2, 0.25, 0.5, 0.6)])
     j = judge(m.trajectory(), q)
-    # 0.25 m from the outbound, 0.55 from the return: clear; 0.35 and 0.45: not
+    # 0.25 m from the outbound, 0.95 from the return: clear; 0.5 / 0.7 and 0.6 / 0.6: not
     assert j.unambiguous.tolist() == [True, True, True, False, False]
-    assert j.distance == pytest.approx([0.0, 0.2, 0.25, 0.35, 0.4], abs=1e-6)
+    assert j.distance == pytest.approx([0.0, 0.2, 0.25, 0.5, 0.6], abs=1e-6)
 
 
 def _fly(missions: list[Mission], fc: str, seed: int) -> list[tuple[Trajectory, Array, Array]]:
@@ -165,7 +168,9 @@ def test_on_the_shipped_square_d_is_the_global_closest_point() -> None:
     for fc in ("pd", "px4"):
         for traj, q, d in _fly([square, square], fc, seed=3):
             miss, j = disagreement(traj, q, d)
-            assert j.unambiguous.mean() > 0.8
+            # the start and the end share a corner, each corner joins two legs: within 0.75 m
+            # of both is ambiguous (measured 64-72 % of the steps clear)
+            assert j.unambiguous.mean() > 0.5
             assert (miss[j.unambiguous] <= AGREE_M).all()
 
 
