@@ -129,6 +129,9 @@ def build_parser() -> argparse.ArgumentParser:
     f.add_argument("--allow-uncorrected", action="store_true",
                    help="fly without correction if the model cannot be loaded")
     f.add_argument("--json", type=Path, help="write the flight's figures here (JSON)")
+    f.add_argument("--corridor-m", type=float, metavar="M",
+                   help="hold when the vehicle strays this far from the path (default: "
+                        "flight.corridor_m in params/companion.yaml, 1 m)")
     f.add_argument("--mqtt", metavar="HOST[:PORT]", help="publish state and events to this broker")
     f.add_argument("--mqtt-commands", action="store_true",
                    help="obey hold, land and abort on {prefix}/v1/{vehicle}/cmd")
@@ -402,7 +405,10 @@ def _fly(args: argparse.Namespace) -> int:
                        fc_profile=args.fc_profile, log_dir=args.log, vehicle=args.vehicle,
                        fault=args.fault, time_scale=args.time_scale,
                        allow_uncorrected=args.allow_uncorrected, mqtt=mqtt,
-                       airframe=args.airframe)
+                       airframe=args.airframe, corridor_m=args.corridor_m)
+    if args.corridor_m is not None and not 0.1 <= args.corridor_m <= 100.0:
+        raise ValueError(f"--corridor-m must lie in [0.1, 100] m, got {args.corridor_m}")
+
     async def flight() -> FlightResult:
         # SIGTERM (a container stop, systemd) cancels the flight, which commands Hold first
         task = asyncio.current_task()
@@ -523,7 +529,7 @@ def _flight_report(args: argparse.Namespace) -> int:
 def _px4_compare(args: argparse.Namespace) -> int:
     import shlex
 
-    from companion.evaluation.px4compare import AUTOPILOTS, CONDITIONS, METHODS, compare, table
+    from companion.evaluation.px4compare import AUTOPILOTS, CONDITIONS, CORRIDOR_M, METHODS, compare, table
     from companion.flight.px4sih import find_px4_sih
 
     autopilots = args.autopilots.split(",")
@@ -541,7 +547,8 @@ def _px4_compare(args: argparse.Namespace) -> int:
                       args.instance, args.px4_sih or find_px4_sih(), shlex.split(args.sitl_args))
     text = (f"Mission {args.mission}, {args.runs} flight(s) per cell (medians); deviations in "
             "cm from the mission's path, on the ground truth and on the estimate the companion "
-            "flew on.\n\n" + table(flights, autopilots) + "\n")
+            f"flew on; each flight on a fresh boot, with a {CORRIDOR_M:g} m corridor.\n\n"
+            + table(flights, autopilots) + "\n")
     args.out.parent.mkdir(parents=True, exist_ok=True)
     args.out.write_text(text)
     print(text)

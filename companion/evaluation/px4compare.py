@@ -31,6 +31,9 @@ from companion.mission import load_mission
 
 PHANTOM_M = 0.5  # m: a truth that climbed less than this never took off
 TRIES = 3
+# m: wider than the product's 1 m, which PX4's stock GNSS (estimates decimetres off, faults on)
+# trips; a comparison needs the whole flight of each method. Said in the table's header.
+CORRIDOR_M = 2.0
 SITL_SPEED = 1.0  # real time, as PX4 SIH: at 2x a loaded machine starved its 1 s offboard timeout
 
 
@@ -100,7 +103,9 @@ class Autopilot:
             if self.px4_script is None:
                 raise Px4SihError("PX4 SIH not found: give --px4-sih or set PX4_SIH")
             self._px4 = Px4Sih(self.px4_script, self.instance, self.work / "px4-sih")
-            self._px4.start(fresh=self.booted == 0)  # parameters kept after the first boot
+            # fresh every boot: a fault set in one flight must not carry into the next (PX4
+            # saves every parameter set; CA_ROTOR2_CT would be scaled twice)
+            self._px4.start(fresh=True)
         else:
             self._sitl = SitlProcess.start(
                 instance=self.instance, speed=SITL_SPEED, fc="px4",
@@ -148,7 +153,7 @@ def fly_once(ap: Autopilot, condition: Condition, method: str, mission: Path,
                 gcs.set(before)
             cmd = [sys.executable, "-m", "companion", "fly", str(mission), "--url", ap.url,
                    "--fc-profile", "px4", "--method", method, "--log", str(log_dir),
-                   "--time-scale", f"{ap.time_scale:g}"]
+                   "--time-scale", f"{ap.time_scale:g}", "--corridor-m", f"{CORRIDOR_M:g}"]
             proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
                                     text=True)
             assert proc.stdout is not None
