@@ -16,7 +16,7 @@ from sitl.faults import Fault, load_scenario, parse_fault_spec, scenario_estimat
 from sitl.mavlink.codec import MAV_PARAM_TYPE_INT32
 from sitl.mavlink.link import PARTNERS, Address
 from sitl.mavlink.params import load_param_table
-from sitl.mavlink.server import PortInUseError, ServerOptions, SitlServer
+from sitl.mavlink.server import TLOG_LINKS, PortInUseError, ServerOptions, SitlServer
 from sitl.yamlio import ParamsError
 
 log = logging.getLogger("sitl")
@@ -63,7 +63,11 @@ def build_parser() -> argparse.ArgumentParser:
                      "PROFILE@50ms adds an output delay (default: the scenario's, else ideal)")
     run.add_argument("--estimate-seed", type=int, help="the estimate's noise stream (default: "
                      "the instance number)")
-    run.add_argument("--tlog", type=Path, help="record every MAVLink packet in and out here")
+    run.add_argument("--tlog", type=Path, help="record every MAVLink packet in and out of one "
+                     "link here (--tlog-link), as a ground station records its tlog")
+    run.add_argument("--tlog-link", choices=TLOG_LINKS, default="gcs",
+                     help="the link --tlog records (default gcs: what QGroundControl or MAVProxy "
+                     "on the GCS link sees; offboard: the companion's link)")
     run.add_argument("--bind", default="0.0.0.0", help="address to listen on (default 0.0.0.0)")
     run.add_argument("--offboard-port", type=_port, help="offboard link local port (14580+i)")
     run.add_argument("--offboard-remote", type=_address, metavar="HOST:PORT",
@@ -143,7 +147,7 @@ async def _serve(o: ServerOptions) -> int:
     if not o.estimate.ideal:
         print(f"sitl: estimate {estimate_label(o.estimate)} ({o.estimate.description})", flush=True)
     if o.tlog is not None:
-        print(f"sitl: recording MAVLink to {o.tlog}", flush=True)
+        print(f"sitl: recording the {o.tlog_link} link's MAVLink to {o.tlog}", flush=True)
     cpu0 = time.process_time()
     await server.run(stop)
     # how well it kept its pace (a fleet on one machine reads this): simulated against wall time
@@ -177,7 +181,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         options = ServerOptions(
             instance=args.instance, speed=args.speed, fc=args.fc, vehicle=args.vehicle,
-            faults=_faults(args.fault, args.scenario), tlog=args.tlog, bind=args.bind,
+            faults=_faults(args.fault, args.scenario), tlog=args.tlog,
+            tlog_link=args.tlog_link, bind=args.bind,
             offboard_port=args.offboard_port, offboard_remote=args.offboard_remote,
             gcs_port=args.gcs_port, gcs_remote=args.gcs_remote,
             offboard_partner=args.offboard_partner, gcs_partner=args.gcs_partner,

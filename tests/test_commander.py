@@ -167,3 +167,76 @@ def test_sim_parameters_show_the_configured_faults_and_drive_them() -> None:
     assert sim.e.channel(2) == pytest.approx(0.6, abs=0.01)  # halfway along the 2 s ramp
     assert sim.server.params.set("SIM_THR_EFF3", 1.5) is not None  # out of range: refused
     assert sim.server.params["SIM_THR_EFF3"] == 0.5
+
+
+@pytest.mark.parametrize(("param7", "expected", "text"), [
+    (3.0, 2.5, "Using minimum takeoff altitude: 2.50 m"),  # MAVProxy's `takeoff 3`: AMSL, raised
+    (math.nan, 2.5, "Using minimum takeoff altitude: 2.50 m"),  # MAVSDK: the minimum
+    (488.0 + 6.0, 6.0, None),  # 6 m above home, AMSL: as asked
+])
+def test_takeoff_altitude_is_amsl_and_never_below_mis_takeoff_alt(
+        param7: float, expected: float, text: str | None) -> None:
+    """PX4's navigator: home + MIS_TAKEOFF_ALT at least; a lower or NaN param7 takes that."""
+    sim = Sim()
+    sim.server.params.set("MIS_TAKEOFF_ALT", 2.5)
+    home_amsl = sim.server.config.home.altitude_m
+    assert home_amsl == 488.0  # params/sim.yaml, which the cases above assume
+    assert sim.c.arm() == ACCEPTED
+    assert sim.c.takeoff(param7) == ACCEPTED
+    sim.run(10.0)
+    assert sim.c.mode == FlightMode.AUTO_LOITER
+    assert -sim.z == pytest.approx(expected, abs=0.15)
+    if text is not None:
+        assert text in sim.texts
+    assert not any("denied" in t for t in sim.texts)
+
+
+def test_takeoff_above_the_fence_ceiling_is_denied_with_the_reason() -> None:
+    sim = Sim()
+    assert sim.c.arm() == ACCEPTED
+    assert sim.c.takeoff(488.0 + 500.0) == DENIED
+    assert "Takeoff denied: altitude 500.0 m above the geofence ceiling 120 m" in sim.texts
+
+
+def test_land_is_accepted_on_ground_contact_in_offboard_and_disarmed() -> None:
+    """A path below the ground: the vehicle touches down in Offboard, Land is accepted there,
+    it disarms and ends in Hold, armable again; Land on a disarmed vehicle is accepted (PX4
+    >= 1.14 allows any mode change disarmed) and then arming is refused until Hold."""
+    sim = Sim()
+    _airborne(sim, 1.0)
+    under = Setpoint((0.0, 0.0, 3.0), (0.0, 0.0, 0.0))  # 3 m below home
+    sim.run(0.2, offboard=under)
+    assert sim.c.set_mode(FlightMode.OFFBOARD) == ACCEPTED
+    sim.run(1.5, offboard=under)
+    assert sim.c.landed
+    assert sim.c.armed
+    assert sim.c.mode == FlightMode.OFFBOARD
+    assert sim.c.set_mode(FlightMode.AUTO_LAND) == ACCEPTED
+    sim.run(3.0)
+    assert not sim.c.armed
+    assert sim.c.mode == FlightMode.AUTO_LOITER
+    assert sim.c.prearm_failure() is None
+    assert sim.c.set_mode(FlightMode.AUTO_LAND) == ACCEPTED  # disarmed: accepted
+    assert sim.c.arm() == REJECTED
+    assert "Arming denied: mode AUTO_LAND is not armable" in sim.texts
+    assert sim.c.set_mode(FlightMode.AUTO_LOITER) == ACCEPTED
+    assert sim.c.arm() == ACCEPTED
+
+
+def test_sys_status_reports_the_fence_healthy_until_a_breach() -> None:
+    """GEOFENCE present, enabled and healthy from the first SYS_STATUS (MAVProxy said "fence
+    breach" at connect without the health bit); cleared by a breach."""
+    bit = 0x100000  # MAV_SYS_STATUS_GEOFENCE
+    sim = Sim()
+    first = sim.server.telemetry.sys_status()
+    assert first.onboard_control_sensors_present & bit
+    assert first.onboard_control_sensors_enabled & bit
+    assert first.onboard_control_sensors_health & bit
+    sim.server.params.set("GF_MAX_HOR_DIST", 10.0)
+    _airborne(sim)
+    out = Setpoint(velocity=(4.0, 0.0, 0.0), position=(math.nan, math.nan, -3.0))
+    sim.run(0.2, offboard=out)
+    sim.c.set_mode(FlightMode.OFFBOARD)
+    sim.run(6.0, offboard=out)
+    assert "Geofence violated" in sim.texts
+    assert not sim.server.telemetry.sys_status().onboard_control_sensors_health & bit

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import re
 import signal
 import subprocess
 import sys
@@ -79,29 +80,55 @@ def test_speed_factor_runs_simulated_time_fast_with_wall_clock_heartbeats() -> N
             c.close()
 
 
-def test_tlog_records_packets_in_and_out_for_standard_tools(tmp_path: Path) -> None:
+def _mavloss(path: Path) -> tuple[int, int, float]:
+    """pymavlink's mavloss tool on a tlog, as a user runs it: (packets, lost, loss %)."""
+    tool = Path(sys.executable).with_name("mavloss.py")
+    out = subprocess.run([sys.executable, str(tool), "--dialect", "common", str(path)],
+                         capture_output=True, text=True, timeout=120, check=True).stdout
+    match = re.search(r"(\d+) packets, (\d+) lost ([\d.]+)%", out)
+    assert match is not None, out
+    return int(match[1]), int(match[2]), float(match[3])
+
+
+def _exchange(c: MavClient, sysid: int) -> None:
+    """A ground station's first seconds: a heartbeat, the autopilot's, one command."""
+    c.heartbeat()
+    c.recv("HEARTBEAT", 10.0, lambda m: m.get_srcSystem() == sysid)
+    c.command(sysid, 31001)
+    c.recv("SYS_STATUS", 5.0)
+    time.sleep(0.5)
+
+
+@pytest.mark.parametrize("link", ["gcs", "offboard"])
+def test_tlog_records_one_link_that_mavloss_reads_as_lossless(tmp_path: Path, link: str) -> None:
+    """--tlog records one link (the GCS link by default), packets in and out, stamped, and
+    pymavlink's mavloss finds no sequence gap in it."""
     path = tmp_path / "flight.tlog"
-    with sitl_process("--tlog", str(path), speed=2.0) as sitl:
-        c = MavClient.offboard(sitl)
+    args = ("--tlog", str(path)) if link == "gcs" else ("--tlog", str(path), "--tlog-link", link)
+    with sitl_process(*args, speed=2.0) as sitl:
+        c = MavClient(sitl.gcs_port) if link == "gcs" else MavClient.offboard(sitl)
         try:
-            c.heartbeat()
-            c.recv("HEARTBEAT", 10.0, lambda m: m.get_srcSystem() == sitl.system_id)
-            c.command(sitl.system_id, 31001)
-            time.sleep(0.5)
+            _exchange(c, sitl.system_id)
         finally:
             c.close()
     log = mavutil.mavlink_connection(str(path))
     kinds: dict[str, int] = {}
     stamps = []
+    sources = set()
     while (m := log.recv_match()) is not None:
         kinds[m.get_type()] = kinds.get(m.get_type(), 0) + 1
         stamps.append(m._timestamp)
+        sources.add((m.get_srcSystem(), m.get_srcComponent()))
     assert kinds.get("HEARTBEAT", 0) >= 2  # ours out, the client's in
-    assert kinds.get("COMMAND_LONG") == 1
+    assert kinds.get("COMMAND_LONG") == 1  # once: one link, not both
     assert kinds.get("COMMAND_ACK") == 1
-    assert kinds.get("LOCAL_POSITION_NED", 0) > 10
+    assert kinds.get("SYS_STATUS", 0) >= 1
+    assert sources == {(sitl.system_id, 1), (255, 190)}
     assert stamps == sorted(stamps)
     assert abs(stamps[-1] - time.time()) < 60
+    packets, lost, percent = _mavloss(path)
+    assert packets == sum(kinds.values())
+    assert (lost, percent) == (0, 0.0)
 
 
 def test_instances_run_side_by_side_with_their_own_ids_and_ports() -> None:

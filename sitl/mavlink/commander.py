@@ -105,6 +105,16 @@ class Commander:
         return (self.offboard is not None
                 and t - self.offboard.received_t <= self.params["COM_OF_LOSS_T"])
 
+    @property
+    def fence_enabled(self) -> bool:
+        """A fence is configured (GF_MAX_HOR_DIST or GF_MAX_VER_DIST above 0)."""
+        return self.params["GF_MAX_HOR_DIST"] > 0 or self.params["GF_MAX_VER_DIST"] > 0
+
+    @property
+    def fence_breached(self) -> bool:
+        """The vehicle is outside the fence now (checked in the air, as PX4's geofence)."""
+        return self._fence_breached
+
     def prearm_failure(self) -> str | None:
         """The first failing pre-arm check, in PX4's words, or None when arming is allowed."""
         if not np.isfinite(self.engine.state.x[0]).all():
@@ -171,30 +181,50 @@ class Commander:
             return REJECTED
         if mode == FlightMode.AUTO_TAKEOFF:
             return self.takeoff(math.nan)
-        if mode in (FlightMode.AUTO_LAND, FlightMode.AUTO_RTL) and not self.armed:
-            self.emit(mav.MAV_SEVERITY_CRITICAL, f"{mode.name} denied: disarmed")
-            return REJECTED
+        # Land and Return are accepted disarmed too, as PX4 >= 1.14 accepts any mode change
+        # while disarmed (UserModeIntention::change); arming is then refused in them
+        # (prearm_failure), so a ground station or companion switches to Hold to arm again.
         self.failsafe = False
         self._enter(mode)
         return ACCEPTED
 
     def takeoff(self, altitude_amsl: float) -> int:
-        """NAV_TAKEOFF: MAVSDK sends NaN and sets MIS_TAKEOFF_ALT; a finite p7 is AMSL."""
+        """NAV_TAKEOFF: MAVSDK sends NaN and sets MIS_TAKEOFF_ALT; a finite p7 is AMSL (m).
+
+        As PX4's navigator (takeoff.cpp, set_takeoff_position, PX4 1.11-1.13): the target is
+        home + MIS_TAKEOFF_ALT at least; a lower requested altitude (MAVProxy's `takeoff 3`
+        sends 3 m, meant above home, which PX4 reads as AMSL) is raised to that minimum with a
+        critical "Using minimum takeoff altitude"; NaN takes the minimum with an info. Never
+        down: a vehicle already higher climbs no further. Above the fence ceiling: denied.
+        """
         if not self.armed:
             self.emit(mav.MAV_SEVERITY_CRITICAL, "Takeoff denied: disarmed")
             return REJECTED
-        altitude = self.params["MIS_TAKEOFF_ALT"]
+        minimum = self.params["MIS_TAKEOFF_ALT"]  # m above home
+        altitude = minimum
         if math.isfinite(altitude_amsl):
-            altitude = altitude_amsl - (self.home_amsl_m - float(self.home[2]))
+            altitude = max(altitude_amsl - self._home_amsl(), minimum)
+            if altitude_amsl - self._home_amsl() < minimum - 0.1:  # PX4: no complaint under 10 cm
+                self.emit(mav.MAV_SEVERITY_CRITICAL, f"Using minimum takeoff altitude: {minimum:.2f} m")
+        else:
+            self.emit(mav.MAV_SEVERITY_INFO, f"Using minimum takeoff altitude: {minimum:.2f} m")
+        height = float(self.home[2]) - float(self.engine.sensed_position[0, 2])  # m above home
+        if altitude < height:
+            altitude = height
+            self.emit(mav.MAV_SEVERITY_CRITICAL, "Already higher than takeoff altitude")
         ceiling = self.params["GF_MAX_VER_DIST"] or math.inf
-        if not 0.5 <= altitude <= ceiling:
-            self.emit(mav.MAV_SEVERITY_CRITICAL,
-                      f"Takeoff denied: altitude {altitude:.1f} m out of range")
+        if altitude > ceiling:
+            self.emit(mav.MAV_SEVERITY_CRITICAL, f"Takeoff denied: altitude {altitude:.1f} m "
+                                                 f"above the geofence ceiling {ceiling:g} m")
             return DENIED
         self._takeoff_alt = altitude
         self.failsafe = False
         self._enter(FlightMode.AUTO_TAKEOFF)
         return ACCEPTED
+
+    def _home_amsl(self) -> float:
+        """Home's altitude above mean sea level, m (the local origin's plus home's height)."""
+        return self.home_amsl_m - float(self.home[2])
 
     def offboard_setpoint(self, sp: Setpoint) -> bool:
         """Store a setpoint from SET_POSITION_TARGET_LOCAL_NED; refuse it outside the fence."""

@@ -48,6 +48,11 @@ _BEHIND_RESYNC_S = 0.5  # wall seconds behind schedule before the clock stops ca
 _STALL_S = _BEHIND_RESYNC_S
 
 
+# One tlog per link: both links in one file interleave two sequence counters of the same
+# system and component (and every message twice), which tools read as 95 % lost.
+TLOG_LINKS = ("gcs", "offboard")
+
+
 class PortInUseError(OSError):
     """A UDP port the instance needs is taken (most often: another instance with the same -i)."""
 
@@ -62,6 +67,7 @@ class ServerOptions:
     vehicle: str = "hummingbird"
     faults: Sequence[Fault] = ()
     tlog: Path | None = None
+    tlog_link: str = "gcs"  # the link --tlog records: one link per file, as a GCS's tlog
     bind: str = "0.0.0.0"
     offboard_port: int | None = None  # default 14580 + instance
     offboard_remote: Address | None = None  # default 127.0.0.1:14540 + instance
@@ -91,6 +97,9 @@ class ServerOptions:
                                  f"got {partner!r}")
         if self.link_delay_ms or self.link_jitter_ms:
             self.link_delay()  # range checks with the reason
+        if self.tlog_link not in TLOG_LINKS:
+            raise ValueError(f"tlog link must be one of {', '.join(TLOG_LINKS)}, "
+                             f"got {self.tlog_link!r}")
         ports = self.ports
         if ports["offboard"][0] == ports["gcs"][0]:
             raise ValueError(f"offboard and gcs links would share UDP port {ports['gcs'][0]}")
@@ -211,7 +220,7 @@ class SitlServer:
         for link_id, (name, (port, remote)) in enumerate(self.options.ports.items()):
             link = Link(name, self.system_id, link_id, remote, partners[name],
                         StreamSchedule(self.config.streams[name]), self.dispatcher.handle,
-                        self.tlog, self.signing,
+                        self.tlog if name == self.options.tlog_link else None, self.signing,
                         self.options.link_delay() if name == "offboard" else None,
                         self.options.link_delay(incoming=True) if name == "offboard" else None)
             link.stall_check = self._stall_check

@@ -131,6 +131,13 @@ class Telemetry:
         health = _SENSORS | (mav.MAV_SYS_STATUS_PREARM_CHECK
                              if self.commander.prearm_failure() is None else 0)
         present = _SENSORS | mav.MAV_SYS_STATUS_PREARM_CHECK
+        # The fence: present and enabled when configured, and healthy unless breached, also
+        # when absent (as ArduPilot): MAVProxy's fence module starts "healthy" and says "fence
+        # breach" at the first SYS_STATUS whose health lacks the bit, fence or none.
+        if self.commander.fence_enabled:
+            present |= mav.MAV_SYS_STATUS_GEOFENCE
+        if not self.commander.fence_breached:
+            health |= mav.MAV_SYS_STATUS_GEOFENCE
         return mav.MAVLink_sys_status_message(present, present, health, 100, int(volts * 1000),
                                               int(amps * 100), int(self.commander.battery * 100),
                                               0, 0, 0, 0, 0, 0)
