@@ -27,7 +27,7 @@ import logging
 import math
 import threading
 import time
-from collections.abc import Awaitable, Callable, Coroutine
+from collections.abc import AsyncIterator, Awaitable, Callable, Coroutine
 from concurrent.futures import Future
 from dataclasses import dataclass, replace
 from pathlib import Path
@@ -240,13 +240,17 @@ async def _ended_before_mission(fc: FCLink, sup: Supervisor, command: str,
 async def _fly(cfg: FlightConfig, tracker: Tracker, method_name: str,
                relearner: Relearner | None, say: Callable[[str], None],
                ground: GroundLink | None, ground_task: asyncio.Task[None] | None) -> FlightResult:
+    view = _Now()  # what the ground's telemetry shows of the flight's side
+
     def stage(name: str, text: str) -> None:
         say(text)
+        view.phase = _PHASES.get(name, view.phase)
         if ground is not None:
             ground.event("stage", stage=name, text=text)
 
     mission, dt = cfg.mission, tracker.dt
-    async with FCLink(cfg.url, connect_timeout_s=30.0, clock_scale=cfg.time_scale) as fc:
+    async with FCLink(cfg.url, connect_timeout_s=30.0, clock_scale=cfg.time_scale) as fc, \
+            _pilot_view(fc, ground, cfg, view):
         sup = Supervisor(fc, ground)
         early = ground.take_command() if ground is not None else None
         if early is not None:  # accepted while connecting: refused here, before anything flies
@@ -271,11 +275,12 @@ async def _fly(cfg: FlightConfig, tracker: Tracker, method_name: str,
         try:
             try:
                 flown = await _offboard(fc, cfg, tracker, method_name, relearner, ground,
-                                        ground_task, stage)
+                                        ground_task, stage, view)
             except GroundCommand as cmd:  # during the transfer or the settling
                 return await _ended_before_mission(fc, sup, str(cmd), stage, cfg, method_name)
             end_action = flown.end_action
             stage("end", f"mission done ({flown.ended_by}); end action {end_action}")
+            view.phase, view.command = _END_PHASES.get(end_action, end_action), None
             try:
                 if end_action == "land":
                     await fc.land()
@@ -323,6 +328,10 @@ class _Guard:
         who = outside_control(self.fc)
         if who is not None:
             raise Breach("outside-control", who)
+        if self.fc.cells.landed_state == "ON_GROUND":  # in Offboard, armed: a path underground
+            raise Breach("ground-contact", "touched the ground in Offboard at down "
+                         f"{self.fc.cells.position[2]:.2f} m (local NED): is the path below "
+                         "the ground?")
         silent = time.monotonic() - self.fc.cells.position_at
         if silent > self.link_timeout_s:
             raise Breach("link-lost", f"lost the flight controller: no telemetry for {silent:.1f} s")
@@ -334,7 +343,7 @@ class _Guard:
 async def _offboard(fc: FCLink, cfg: FlightConfig, tracker: Tracker, method_name: str,
                     relearner: Relearner | None, ground: GroundLink | None,
                     ground_task: asyncio.Task[None] | None,
-                    stage: Callable[[str, str], None]) -> _Flown:
+                    stage: Callable[[str, str], None], view: _Now) -> _Flown:
     """In Offboard: the transfer to the start, the settling, the mission. Breach or
     GroundCommand("abort") end it early."""
     mission, traj, dt = cfg.mission, tracker.trajectory, tracker.dt
@@ -344,11 +353,13 @@ async def _offboard(fc: FCLink, cfg: FlightConfig, tracker: Tracker, method_name
     distance = float(np.linalg.norm(start - here))
     if distance > 0.05:
         stage("offboard", f"offboard; transfer {distance:.1f} m to the mission start")
+        view.phase = "transfer"
         leg = through(np.array([here, start]), speeds=TRANSFER_SPEED_M_S)
         await _obeying(ground, _stream(fc, leg.duration, dt, cfg.time_scale,
                                        lambda t: (leg.position(t), leg.sample(t)[1]),
                                        lambda: guard(off_segment(fc.cells.position, here,
                                                                  start))))
+    view.phase = "settle"
     await _obeying(ground, _settle(fc, start, dt, cfg.time_scale,
                                    lambda: guard(off_segment(fc.cells.position, start, start))))
     stage("mission", f"flying {mission.name} ({traj.duration:.1f} s) with method {method_name}")
@@ -364,7 +375,7 @@ async def _offboard(fc: FCLink, cfg: FlightConfig, tracker: Tracker, method_name
     try:
         try:
             await _mission(fc, tracker, flightlog, cfg, traj.duration + SETTLE_S, relearner,
-                           ground, ground_task, periods, guard)
+                           ground, ground_task, periods, guard, view)
         except GroundCommand as cmd:
             if str(cmd) == "abort":
                 raise Breach("ground-abort", "aborted by a ground command") from None
@@ -385,11 +396,10 @@ async def _offboard(fc: FCLink, cfg: FlightConfig, tracker: Tracker, method_name
 async def _mission(fc: FCLink, tracker: Tracker, flightlog: FlightLog, cfg: FlightConfig,
                    duration_s: float, relearner: Relearner | None, ground: GroundLink | None,
                    ground_task: asyncio.Task[None] | None, periods: list[float],
-                   guard: _Guard) -> None:
+                   guard: _Guard, view: _Now) -> None:
     dt, scale = tracker.dt, cfg.time_scale
     state: dict[str, float | bool] = {"last_tick": time.monotonic()}
     finished = asyncio.Event()
-    telemetry_every = max(1, round(1.0 / (dt * cfg.mqtt.telemetry_hz))) if cfg.mqtt else 0
 
     async def control() -> None:
         pending: Future[Relearned] | None = None
@@ -433,8 +443,9 @@ async def _mission(fc: FCLink, tracker: Tracker, flightlog: FlightLog, cfg: Flig
                                late_ms=late_ms, latency_ms=latency_ms, age_ms=1e3 * age_s)
             except OSError as exc:  # a full disk, a failing card: the flight cannot be recorded
                 raise Breach("failure", f"the flight log {flightlog.path} failed: {exc}") from None
+            view.command = cmd  # the ground's telemetry task reads the newest
             if ground is not None:
-                _report(ground, cmd, p, v, k, relearned, telemetry_every)
+                _report(ground, cmd, relearned)
             k += 1
             await asyncio.sleep(max(0.0, t0 + k * dt / scale - time.monotonic()))
         state["done"] = True
@@ -492,6 +503,7 @@ async def _mission(fc: FCLink, tracker: Tracker, flightlog: FlightLog, cfg: Flig
                                ("ground-commands", commands)):
                 tg.create_task(_watched(name, task()), name=name)
     except BaseExceptionGroup as group:
+        _uncancel_parent()
         if dog.fired.done():  # it commanded Hold already: a stalled loop also starves telemetry
             raise Breach("failure", dog.message, dog.commanded) from None
         raise _first(group) from None
@@ -499,6 +511,17 @@ async def _mission(fc: FCLink, tracker: Tracker, flightlog: FlightLog, cfg: Flig
         state["done"] = True
         gc.unfreeze()
         dog.join(timeout=1.0)
+
+
+def _uncancel_parent() -> None:
+    """Python 3.11's TaskGroup cancels its parent when a child fails while the parent already
+    waits in __aexit__, and uncancels it only before that wait (fixed in 3.12): the flight's
+    task was left "cancelling", and with the ground link on, fly() then never returned from
+    an ending such as outside control (tests/test_pilot_view.py; main hung there too). The
+    failure is what the group raised; the stale cancel requests go."""
+    task = asyncio.current_task()
+    while task is not None and task.cancelling():
+        task.uncancel()
 
 
 async def _watched(name: str, task: Coroutine[Any, Any, None]) -> None:
@@ -527,20 +550,80 @@ def _relearn_news(what: str, ground: GroundLink | None, t: float) -> None:
         ground.event("relearn_worker", t=t, text=what)
 
 
-def _report(ground: GroundLink, cmd: Command, p: Array, v: Array, k: int, relearned: bool,
-            every: int) -> None:
-    """The step's events, and telemetry every `every` steps."""
+def _report(ground: GroundLink, cmd: Command, relearned: bool) -> None:
+    """The step's events (telemetry goes out at its own rate: _pilot_view)."""
     if relearned:
         ground.event("relearn", t=cmd.t)
     if cmd.valid is False:
         ground.event("invalidation", t=cmd.t)
     if cmd.fallback:
         ground.event("fallback", t=cmd.t)
-    if every and k % every == 0:
-        ground.publish("telemetry", {
-            "t_mission": cmd.t, "position_m": p, "velocity_m_s": v, "setpoint_m": cmd.r,
-            "setpoint_velocity_m_s": cmd.r_v, "desired_m": cmd.p_d, "prediction_m": cmd.prediction,
-            "deviation_m": cmd.d, "phase": cmd.phase})
+
+
+@dataclass
+class _Now:
+    """The flight's side of the ground's telemetry: its phase and the newest mission step."""
+
+    phase: str = "connecting"
+    command: Command | None = None  # during the mission only
+
+
+# stage events -> the phase telemetry names until the next one (take-off's two come from the
+# link: arming, takeoff); the end action's phase is set where it is commanded
+_PHASES = {"connected": "preflight", "offboard": "offboard", "mission": "mission",
+           "end": "end", "ended": "ended"}
+_END_PHASES = {"land": "landing", "return": "return", "hold": "hold"}
+
+
+@contextlib.asynccontextmanager
+async def _pilot_view(fc: FCLink, ground: GroundLink | None, cfg: FlightConfig,
+                      now: _Now) -> AsyncIterator[None]:
+    """While connected: the autopilot's STATUSTEXT as events, and telemetry at telemetry_hz
+    (simulated: the SITL's speed scales it, as the mission's steps) in every phase."""
+    if ground is None or cfg.mqtt is None:
+        yield
+        return
+    fc.on_status_text = lambda severity, text: ground.event(
+        "autopilot", severity=severity.lower(), text=text)
+    period_s = 1.0 / (cfg.mqtt.telemetry_hz * cfg.time_scale)
+
+    async def publish() -> None:
+        due = time.monotonic()
+        while True:
+            ground.publish("telemetry", telemetry(fc, now))
+            due += period_s
+            await asyncio.sleep(max(0.0, due - time.monotonic()))
+
+    task = asyncio.create_task(publish(), name="mqtt-telemetry")
+    try:
+        yield
+    finally:
+        ground.publish("telemetry", telemetry(fc, now))  # the state it ended in
+        task.cancel()
+        await asyncio.gather(task, return_exceptions=True)
+        fc.on_status_text = None
+
+
+def telemetry(fc: FCLink, now: _Now) -> dict[str, Any]:
+    """One telemetry message: the vehicle as the autopilot reports it, in every phase, and the
+    mission step's setpoint, prediction and deviation (null outside the mission). SI units."""
+    c, cmd = fc.cells, now.command
+    phase = fc.activity if now.phase == "preflight" and fc.activity != "connecting" else now.phase
+    return {
+        "phase": phase, "flight_mode": c.flight_mode, "armed": c.armed, "in_air": c.in_air,
+        "landed_state": c.landed_state, "position_m": c.position, "velocity_m_s": c.velocity,
+        "latitude_deg": c.latitude_deg, "longitude_deg": c.longitude_deg,
+        "altitude_amsl_m": c.altitude_amsl_m, "altitude_relative_m": c.altitude_relative_m,
+        "battery_v": c.battery_v, "battery_remaining_pct": c.battery_remaining_pct,
+        "health_all_ok": c.healthy, "armable": c.armable,
+        "t_mission": None if cmd is None else cmd.t,
+        "setpoint_m": None if cmd is None else cmd.r,
+        "setpoint_velocity_m_s": None if cmd is None else cmd.r_v,
+        "desired_m": None if cmd is None else cmd.p_d,
+        "prediction_m": None if cmd is None else cmd.prediction,
+        "deviation_m": None if cmd is None else cmd.d,
+        "tracker_phase": None if cmd is None else cmd.phase,
+    }
 
 
 class Watchdog(threading.Thread):

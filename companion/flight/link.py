@@ -16,6 +16,7 @@ import logging
 import math
 import time
 import weakref
+from collections import deque
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
 from types import TracebackType
@@ -35,6 +36,11 @@ from companion.flight.clock import AutopilotClock
 Array = npt.NDArray[np.float64]
 log = logging.getLogger("companion.link")
 _JSON_MAX = 4096  # bytes: a MAVLink message's fields as JSON are far smaller; more is not one
+# STATUSTEXT severities that explain a refusal or a failsafe (MAVSDK's StatusTextType names)
+_SEVERE = frozenset({"EMERGENCY", "ALERT", "CRITICAL", "ERROR", "WARNING"})
+REASON_WAIT_S = 0.5  # wall s a refusal waits for the STATUSTEXT that explains it
+HEARTBEAT_WAIT_S = 2.5  # wall s: mode and arming arrive with the 1 Hz HEARTBEAT
+UNARMABLE_MODES = frozenset({"OFFBOARD", "LAND", "RETURN_TO_LAUNCH"})  # PX4 refuses to arm there
 
 
 class LinkError(RuntimeError):
@@ -60,6 +66,16 @@ class Cells:
     healthy: bool = False
     samples: int = 0  # position-velocity samples received
     position_valid_s: float | None = None  # autopilot time (s) the newest position was valid at
+    # for the ground (telemetry in every phase), not for control: NaN until first received
+    latitude_deg: float = math.nan  # WGS84, from GLOBAL_POSITION_INT
+    longitude_deg: float = math.nan
+    altitude_amsl_m: float = math.nan  # above mean sea level
+    altitude_relative_m: float = math.nan  # above home
+    battery_v: float = math.nan
+    battery_remaining_pct: float = math.nan  # 0-100
+    armable: bool = False  # MAVSDK's is_armable (the autopilot's pre-arm check)
+    # STATUSTEXT, newest last: (time.monotonic s, MAVSDK severity name, text)
+    status_texts: deque[tuple[float, str, str]] = field(default_factory=lambda: deque(maxlen=32))
 
 
 def _mavsdk_log(level: Any, message: str, file: str, line: int) -> bool:
@@ -99,6 +115,8 @@ class FCLink:
         self.action: ActionAsync | None = None
         self.offboard: OffboardAsync | None = None
         self.armed_by_us = False  # the arm request was accepted: from here a failure must land
+        self.on_status_text: Any = None  # (severity, text) -> None, for each STATUSTEXT
+        self.activity = "connecting"  # what the link is doing for the flight, for the ground
         self._released = False  # offboard given up to someone else: nothing is sent any more
 
     async def __aenter__(self) -> FCLink:
@@ -157,8 +175,32 @@ class FCLink:
             async for h in tel.subscribe_health_all_ok():
                 c.healthy = bool(h)
 
+        async def details() -> None:
+            async for h in tel.subscribe_health():
+                c.armable = bool(h.is_armable)
+
+        async def global_position() -> None:
+            async for g in tel.subscribe_position():
+                c.latitude_deg, c.longitude_deg = float(g.latitude_deg), float(g.longitude_deg)
+                c.altitude_amsl_m = float(g.absolute_altitude_m)
+                c.altitude_relative_m = float(g.relative_altitude_m)
+
+        async def battery() -> None:
+            async for b in tel.subscribe_battery():
+                c.battery_v, c.battery_remaining_pct = float(b.voltage_v), float(b.remaining_percent)
+
+        async def status_text() -> None:
+            async for st in tel.subscribe_status_text():
+                severity = getattr(st.type, "name", str(st.type))
+                c.status_texts.append((time.monotonic(), severity, str(st.text)))
+                log.log(logging.WARNING if severity in _SEVERE else logging.INFO,
+                        "autopilot %s: %s", severity.lower(), st.text)
+                if self.on_status_text is not None:
+                    self.on_status_text(severity, str(st.text))
+
         self._tasks = [asyncio.create_task(f(), name=f"telemetry-{f.__name__}")
-                       for f in (position, armed, in_air, mode, landed, health)]
+                       for f in (position, armed, in_air, mode, landed, health, details,
+                                 global_position, battery, status_text)]
         self._tasks += [asyncio.create_task(self._stamps(name), name=f"stamps-{name}")
                         for name in ("LOCAL_POSITION_NED", "SYSTEM_TIME", "TIMESYNC")]
 
@@ -207,6 +249,7 @@ class FCLink:
 
     # ------------------------------------------------------------------ requests
     async def _request(self, what: str, call: Any, timeout_s: float = 10.0) -> Any:
+        asked = time.monotonic()
         try:
             return await asyncio.wait_for(call, timeout_s)
         except TimeoutError:
@@ -214,8 +257,25 @@ class FCLink:
         except Exception as exc:  # MAVSDK raises <Plugin>Error with .result
             result = getattr(exc, "result", None)
             name = getattr(result, "name", result)
-            raise LinkError(f"{what} refused: {name or exc}",
-                            unanswered=name in ("TIMEOUT", "NO_SYSTEM", "CONNECTION_ERROR")) from None
+            unanswered = name in ("TIMEOUT", "NO_SYSTEM", "CONNECTION_ERROR")
+            why = "" if unanswered else await self._reason_since(asked)
+            raise LinkError(f"{what} refused: {name or exc}{why}", unanswered=unanswered) from None
+
+    async def _reason_since(self, since: float, wait_s: float = REASON_WAIT_S) -> str:
+        """The autopilot's STATUSTEXT explaining a refusal (PX4 sends it before the ack; MAVSDK
+        may hand it over a moment after the result), as " (autopilot: ...)", or ""."""
+        deadline = time.monotonic() + wait_s
+        while True:
+            texts = self.reasons(since)
+            if texts or time.monotonic() > deadline:
+                return f" (autopilot: {texts})" if texts else ""
+            await asyncio.sleep(0.02)
+
+    def reasons(self, since: float) -> str:
+        """The warnings and worse the autopilot sent since `since` (time.monotonic s), joined."""
+        seen = [text for at, severity, text in self.cells.status_texts
+                if at >= since and severity in _SEVERE]
+        return "; ".join(dict.fromkeys(seen))  # in order, each once
 
     async def wait_until(self, what: str, predicate: Any, timeout_s: float) -> None:
         deadline = time.monotonic() + timeout_s
@@ -226,12 +286,16 @@ class FCLink:
 
     async def arm_and_take_off(self, altitude_m: float, timeout_s: float = 60.0) -> None:
         assert self.action is not None
+        self.activity = "preflight"
         await self.wait_until("a healthy autopilot (health_all_ok)", lambda: self.cells.healthy,
                               timeout_s)
         await self.wait_until("position telemetry", lambda: self.cells.samples > 0, timeout_s)
+        await self.leave_unarmable_mode()
         await self._request("set takeoff altitude", self.action.set_takeoff_altitude(altitude_m))
+        self.activity = "arming"
         await self._request("arm", self.action.arm())
         self.armed_by_us = True
+        self.activity = "takeoff"
         await self._request("takeoff", self.action.takeoff())
         await self.wait_until(f"the take-off to {altitude_m:.1f} m",
                               lambda: abs(-self.cells.position[2] - altitude_m) < 0.15,
@@ -244,6 +308,7 @@ class FCLink:
         A denied or unconfirmed start is retried, the stream going on, `attempts` times; then
         LinkError. period_s and lead_s are wall seconds."""
         assert self.offboard is not None
+        self.activity = "offboard_start"
         await self._hold_stream(r, r_v, period_s, lead_s)
         why = ""
         for attempt in range(1, attempts + 1):
@@ -282,6 +347,20 @@ class FCLink:
         """Leave offboard for Hold (MAVSDK: stop the stream, then DO_SET_MODE Hold)."""
         assert self.offboard is not None
         await self._request("offboard stop (hold)", self.offboard.stop(), request_timeout_s)
+
+    async def leave_unarmable_mode(self) -> None:
+        """On the ground, disarmed, in a mode PX4 will not arm in (Offboard without a stream,
+        Land, Return: left so by an earlier flight that ended on the ground), switch to Hold,
+        which PX4 allows any disarmed vehicle, so that arming is not refused for it."""
+        assert self.action is not None
+        await self.wait_until("a HEARTBEAT", lambda: self.cells.flight_mode != "UNKNOWN",
+                              HEARTBEAT_WAIT_S)
+        c = self.cells
+        if not c.armed and c.flight_mode in UNARMABLE_MODES:
+            log.warning("disarmed in %s: switching to Hold to arm", c.flight_mode)
+            await self._request(f"Hold (from {c.flight_mode}, disarmed)", self.action.hold())
+            await self.wait_until(f"Hold instead of {c.flight_mode}",
+                                  lambda: c.flight_mode not in UNARMABLE_MODES, HEARTBEAT_WAIT_S)
 
     def hold_from_thread(self) -> None:
         """Hold, callable from a thread while the event loop may be blocked (the watchdog's

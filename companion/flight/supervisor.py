@@ -20,6 +20,7 @@ import errno
 import logging
 import os
 import textwrap
+import time
 from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING
@@ -37,6 +38,7 @@ log = logging.getLogger("companion.supervisor")
 # call abandoned before that deadlocks MAVSDK's teardown (the executor thread never returns).
 COMMAND_TIMEOUT_S = 10.0
 HEARTBEAT_WAIT_S = 1.3  # wall s: PX4 (and the SITL) send HEARTBEAT at 1 Hz of wall time
+REASON_WINDOW_S = 5.0  # wall s: the autopilot's warnings this recent explain an ending
 
 
 @dataclass(frozen=True)
@@ -61,6 +63,8 @@ ENDINGS = {e.kind: e for e in (
            "died, the control loop stalled (watchdog), the flight log unwritable"),
     Ending("link-lost", 7, "land", "no telemetry from the flight controller (link_timeout_s)"),
     Ending("takeoff", 8, "land", "the take-off or the offboard start failed after arming"),
+    Ending("ground-contact", 9, "land", "the vehicle touched the ground in Offboard (a path "
+           "below the ground): Land there, and the autopilot disarms"),
     Ending("signal", 143, "hold", "SIGTERM or Ctrl-C mid-flight"),
 )}
 
@@ -154,6 +158,8 @@ class Supervisor:
             self.fc.release_offboard()  # at once: MAVSDK's own re-sending stops too
             await self._outside_soon()  # then, commanding nothing, the next HEARTBEAT names it
             reason = self._outside_now() if reason == "outside control: landing" else reason
+            # disarmed and left in Offboard (PX4 keeps the mode): not ours to change now; the
+            # next flight switches to Hold before it arms (FCLink.leave_unarmable_mode)
             done = "streaming stopped, nothing commanded"
         else:
             done = commanded or await self._command(ending.action)
@@ -184,6 +190,9 @@ class Supervisor:
         return self._record("signal", f"stopped by a signal mid-flight: {done}")
 
     def _record(self, kind: str, message: str) -> FlightEnded:
+        why = self.fc.reasons(time.monotonic() - REASON_WINDOW_S)
+        if why and why not in message:  # the autopilot's own words: a failsafe, a refusal
+            message += f" (autopilot: {why})"
         self.ended = FlightEnded(kind, message)
         log.error("flight ended (%s, exit %d): %s", kind, self.ended.exit_code, message)
         if self.ground is not None:

@@ -6,7 +6,10 @@ Topics, under `{prefix}/v1/{vehicle_id}/`:
   events     QoS 1: flight stages, relearns, invalidations, fallbacks, failsafes
   cmd        in: hold, land, abort; subscribed only when commands are enabled; a command must
              be fresh, in sequence and bounded (and signed, with a key): companion.ground.commands
-Payloads are JSON objects in SI units with `t` (Unix time, s) and `seq` (per topic kind).
+Payloads are strict JSON objects (RFC 8259: a value that is not finite is null, never NaN or
+Infinity, which JavaScript's JSON.parse refuses) in SI units with `t` (Unix time, s) and `seq`
+(per topic kind), the last will included: its `t` and `seq` are those of its registration, at
+each connect, just before that connection's `online` message.
 
 The flight reads commands from one cell, at any phase: `take_command()` (the latest accepted
 command, or None; taking it clears it) and `next_command()` (waits for one). Commands accepted
@@ -25,6 +28,7 @@ import asyncio
 import contextlib
 import json
 import logging
+import math
 import ssl
 import time
 from dataclasses import dataclass, field
@@ -61,6 +65,26 @@ class MqttConfig:
 
     def topic(self, kind: str) -> str:
         return f"{self.prefix}/v1/{self.vehicle_id}/{kind}"
+
+
+def strict_json(body: dict[str, Any]) -> bytes:
+    """`body` as strict JSON: arrays as lists, non-finite floats as null (allow_nan=False
+    then proves none is left), anything else unknown as its text."""
+    return json.dumps(_finite(body), allow_nan=False).encode()
+
+
+def _finite(o: Any) -> Any:
+    if isinstance(o, float):
+        return o if math.isfinite(o) else None
+    if o is None or isinstance(o, bool | int | str):
+        return o
+    if isinstance(o, dict):
+        return {str(k): _finite(v) for k, v in o.items()}
+    if isinstance(o, list | tuple):
+        return [_finite(v) for v in o]
+    if hasattr(o, "tolist"):  # numpy arrays and scalars
+        return _finite(o.tolist())
+    return str(o)
 
 
 def tls_params(cfg: MqttConfig) -> aiomqtt.TLSParameters | None:
@@ -111,11 +135,7 @@ class GroundLink:
 
     def publish(self, kind: str, body: dict[str, Any]) -> None:
         """Queue a message; never waits, never raises (a full queue drops its oldest)."""
-        seq = self._seq.get(kind, 0)
-        self._seq[kind] = seq + 1
-        payload = json.dumps({"t": time.time(), "seq": seq, **body},
-                             default=lambda o: o.tolist() if hasattr(o, "tolist") else str(o))
-        item = (kind, payload.encode())
+        item = (kind, self._stamped(kind, body))
         while True:
             try:
                 self._queue.put_nowait(item)
@@ -124,6 +144,12 @@ class GroundLink:
                 with contextlib.suppress(asyncio.QueueEmpty):
                     self._queue.get_nowait()
                     self.dropped += 1
+
+    def _stamped(self, kind: str, body: dict[str, Any]) -> bytes:
+        """The payload: `t` (now, Unix s) and the kind's next `seq` first, strict JSON."""
+        seq = self._seq.get(kind, 0)
+        self._seq[kind] = seq + 1
+        return strict_json({"t": time.time(), "seq": seq, **body})
 
     def event(self, name: str, **details: Any) -> None:
         self.publish("events", {"event": name, **details})
@@ -146,7 +172,9 @@ class GroundLink:
 
     async def _session(self) -> None:
         c = self.cfg
-        will = aiomqtt.Will(c.topic("status"), json.dumps({"state": "offline"}).encode(), 1, True)
+        # the broker publishes the will later, if this connection dies: its t is now
+        will = aiomqtt.Will(c.topic("status"), self._stamped("status", {
+            "state": "offline", "will": True}), 1, True)
         # MQTT 5 lets the client state the largest packet it accepts: the broker then drops a
         # larger command instead of sending it (200 MB took the loop 3 s just to receive)
         v5 = self.mqtt5
@@ -160,8 +188,8 @@ class GroundLink:
             if not v5 and self.connects == 1:
                 log.warning("mqtt %s:%d: MQTT 3.1.1 only: commands are bounded only once "
                             "received (set the broker's max_packet_size)", c.host, c.port)
-            await client.publish(c.topic("status"), json.dumps(
-                {"t": time.time(), "state": "online"}).encode(), qos=1, retain=True)
+            await client.publish(c.topic("status"), self._stamped("status", {"state": "online"}),
+                                 qos=1, retain=True)
             tasks = [asyncio.create_task(self._drain(client), name="mqtt-publish")]
             if c.commands:  # without commands the topic is not even subscribed
                 await client.subscribe(c.topic("cmd"), qos=1)
