@@ -62,6 +62,7 @@ class Cells:
     armed: bool = False
     in_air: bool = False
     flight_mode: str = "UNKNOWN"  # from HEARTBEAT: 1 Hz
+    heartbeat_at: float = -math.inf  # when the newest HEARTBEAT's mode arrived
     landed_state: str = "UNKNOWN"  # from EXTENDED_SYS_STATE: faster (PX4 onboard: 5 Hz)
     healthy: bool = False
     samples: int = 0  # position-velocity samples received
@@ -117,6 +118,7 @@ class FCLink:
         self.armed_by_us = False  # the arm request was accepted: from here a failure must land
         self.on_status_text: Any = None  # (severity, text) -> None, for each STATUSTEXT
         self.activity = "connecting"  # what the link is doing for the flight, for the ground
+        self.last_setpoint: Array = np.full(3, np.nan)  # m, NED: the newest position sent
         self._released = False  # offboard given up to someone else: nothing is sent any more
 
     async def __aenter__(self) -> FCLink:
@@ -166,6 +168,7 @@ class FCLink:
         async def mode() -> None:
             async for m in tel.subscribe_flight_mode():
                 c.flight_mode = getattr(m, "name", str(m))
+                c.heartbeat_at = time.monotonic()  # MAVSDK: one sample per HEARTBEAT
 
         async def landed() -> None:
             async for s in tel.subscribe_landed_state():
@@ -339,6 +342,7 @@ class FCLink:
         if self._released:
             return
         assert self.offboard is not None
+        self.last_setpoint = r
         self.offboard._plugin.set_position_velocity_ned(
             PositionNedYaw(float(r[0]), float(r[1]), float(r[2]), yaw_deg),
             VelocityNedYaw(float(r_v[0]), float(r_v[1]), float(r_v[2]), yaw_deg))

@@ -39,6 +39,7 @@ log = logging.getLogger("companion.supervisor")
 COMMAND_TIMEOUT_S = 10.0
 HEARTBEAT_WAIT_S = 1.3  # wall s: PX4 (and the SITL) send HEARTBEAT at 1 Hz of wall time
 REASON_WINDOW_S = 5.0  # wall s: the autopilot's warnings this recent explain an ending
+PRESSED_DOWN_M = 0.2  # m: a setpoint this far below a vehicle on the ground drove it there
 
 
 @dataclass(frozen=True)
@@ -153,6 +154,9 @@ class Supervisor:
             return self.ended
         if kind == "corridor" and await self._outside_soon():
             kind, reason = "outside-control", self._outside_now()
+        if kind == "ground-contact" and not self._pressed_down() \
+                and await self._outside_at_next_heartbeat():
+            kind, reason = "outside-control", self._outside_now()
         ending = ENDINGS[kind]
         if ending.action == "none":
             self.fc.release_offboard()  # at once: MAVSDK's own re-sending stops too
@@ -173,6 +177,21 @@ class Supervisor:
         with contextlib.suppress(Exception):  # LinkError: timed out, no one else in sight
             await self.fc.wait_until("a HEARTBEAT", lambda: not c.armed
                                      or c.flight_mode != "OFFBOARD", HEARTBEAT_WAIT_S)
+        return outside_control(self.fc) is not None
+
+    def _pressed_down(self) -> bool:
+        """On the ground with the companion's setpoint below it: the companion put it there
+        (a path underground), so Land at once, before the autopilot disarms it in Offboard."""
+        c = self.fc.cells
+        return bool(self.fc.last_setpoint[2] > c.position[2] + PRESSED_DOWN_M)
+
+    async def _outside_at_next_heartbeat(self) -> bool:
+        """Whether the next HEARTBEAT shows someone else in control: a vehicle disarmed from
+        outside in the air falls and lands before MAVSDK's 1 Hz HEARTBEAT says so."""
+        c, since = self.fc.cells, time.monotonic()
+        with contextlib.suppress(Exception):  # LinkError: no HEARTBEAT, judge by what is known
+            await self.fc.wait_until("a HEARTBEAT", lambda: c.heartbeat_at > since,
+                                     HEARTBEAT_WAIT_S)
         return outside_control(self.fc) is not None
 
     def _outside_now(self) -> str:
