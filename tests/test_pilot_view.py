@@ -246,7 +246,17 @@ def mode_and_armed(c: MavClient, sysid: int) -> tuple[FlightMode | None, bool]:
     return mode, bool(hb.base_mode & mav.MAV_MODE_FLAG_SAFETY_ARMED)
 
 
+def drained(c: MavClient) -> MavClient:
+    """The client with what queued up while nobody read it dropped: a HEARTBEAT from before a
+    flight must not answer for now."""
+    while c.conn.recv_match(blocking=False) is not None:
+        pass
+    c.seen.clear()
+    return c
+
+
 def wait_disarmed(c: MavClient, sysid: int, timeout_s: float = 30.0) -> FlightMode | None:
+    drained(c)
     deadline = time.monotonic() + timeout_s
     while time.monotonic() < deadline:
         mode, armed = mode_and_armed(c, sysid)
