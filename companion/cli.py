@@ -7,7 +7,7 @@ import logging
 import sys
 from collections.abc import Sequence
 from pathlib import Path
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 from companion.yamlfile import FileError
 
@@ -96,8 +96,10 @@ def build_parser() -> argparse.ArgumentParser:
 
     mi = sub.add_parser("mission", help="check, plot or describe mission files")
     mi_sub = mi.add_subparsers(dest="mission_command", required=True)
-    mc = mi_sub.add_parser("check", help="validate a mission (YAML or QGroundControl .plan)")
+    mc = mi_sub.add_parser("check", help="validate a mission (YAML or QGroundControl .plan) "
+                           "against the ground, the fence, its obstacles and the vehicle's limits")
     mc.add_argument("file", type=Path)
+    _check_arguments(mc)
     mp = mi_sub.add_parser("plot", help="draw a mission's path, altitude and speed")
     mp.add_argument("file", type=Path)
     mp.add_argument("--out", type=Path, help="PNG to write (default: next to the mission)")
@@ -111,6 +113,7 @@ def build_parser() -> argparse.ArgumentParser:
                        + exit_code_table() + "\n\nEvery ending after arming is also published "
                        "on the ground link as an `ended` event with its kind and reason.")
     f.add_argument("mission", type=Path, help="a mission (YAML or QGroundControl .plan)")
+    _check_arguments(f)
     f.add_argument("--url", default="udpin://0.0.0.0:14540", help="MAVSDK connection URL")
     f.add_argument("--method", default="best", choices=["none", "paper", "rule", "best"],
                    help="none: uncorrected; paper: the method as published; rule: the "
@@ -159,15 +162,40 @@ def build_parser() -> argparse.ArgumentParser:
                     "its vehicle id")
     fl.add_argument("--mqtt-prefix", default="meta-tracking", help="topic prefix")
 
-    dm = sub.add_parser("demo", help="the main job: the bundled SITL under F1*, the paper's "
-                        "mission flown uncorrected, with the paper's method, with the "
-                        "non-learned rule and with best")
+    dm = sub.add_parser("demo", help="the main job: the bundled SITL under a fault (F1*: rotor "
+                        "3 at 70 %% thrust), the paper's mission flown uncorrected, with the "
+                        "paper's method, with the non-learned rule and with best")
     dm.add_argument("--out", type=Path, default=Path("out/demo"))
     dm.add_argument("--speed", type=float, default=3.0, help="SITL speed factor")
+    # the defaults are the demo's own (companion/flight/demo.py), said here in the help
+    dm.add_argument("--instance", type=int, help="SITL instance (PX4 SITL ports: "
+                    "MAVSDK on 14540+i; default 7, away from a real SITL's 0)")
+    dm.add_argument("--scenario", help="fault scenario: a short name from "
+                    "params/scenarios/ (f1star, f2star-midflight, ...: a wrong one lists them) "
+                    "or a scenario file (default f1star)")
+    dm.add_argument("--methods", help="comma-separated methods to fly, in order (default "
+                    "none,paper,rule,best)")
 
     rp = sub.add_parser("report", help="a summary and the paper's kind of figures from a flight log")
     rp.add_argument("log", type=Path)
     rp.add_argument("--out", type=Path, help="PNG (default: next to the log)")
+
+    pc = sub.add_parser("px4-compare", help="the sim-to-real gap: the same missions, methods and "
+                        "faults flown on PX4 SIH and on our SITL, scored on each one's ground truth",
+                        formatter_class=argparse.ArgumentDefaultsHelpFormatter)
+    pc.add_argument("--autopilots", default="px4-stock,px4-rtk,sitl",
+                    help="px4-stock (PX4's GNSS), px4-rtk (RTK-grade GNSS), sitl (ours)")
+    pc.add_argument("--conditions", default="all",
+                    help="'all' or a |-separated list of condition names (docs/px4.md)")
+    pc.add_argument("--methods", default="none,paper,rule,best")
+    pc.add_argument("--runs", type=int, default=3, help="flights per cell (the median is shown)")
+    pc.add_argument("--mission", default="missions/paper-slalom.yaml")
+    pc.add_argument("--instance", type=int, default=0, help="PX4 and SITL instance (0..9)")
+    pc.add_argument("--px4-sih", type=Path, help="the px4-sih script (default: $PX4_SIH, else "
+                    "shared/px4-sih/px4-sih beside a parent folder)")
+    pc.add_argument("--sitl-args", default="", help="more `sitl run` arguments, e.g. "
+                    "'--estimate vision'")
+    pc.add_argument("--out", type=Path, default=Path("out/px4-compare.md"))
 
     m = sub.add_parser("models", help="rebuild the shipped models (params/models.yaml)")
     m.add_argument("action", choices=["rebuild", "list"])
@@ -312,21 +340,43 @@ def _tune(args: argparse.Namespace) -> int:
     return 0
 
 
+def _check_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--airframe", default="hummingbird",
+                   help="whose speed, acceleration and distance limits apply "
+                   "(params/mission-limits.yaml; default hummingbird, the SITL's vehicle)")
+    p.add_argument("--strict", action="store_true",
+                   help="refuse .plan items that are otherwise skipped with a warning "
+                   "(camera, gimbal, ROI, other DO_* commands)")
+
+
 def _mission(args: argparse.Namespace) -> int:
     import json
 
     from companion.mission import Mission
-    from companion.plan import load_any
+    from companion.missioncheck import load_checked
 
     if args.mission_command == "schema":
         print(json.dumps(Mission.model_json_schema(), indent=2))
         return 0
-    mission = load_any(args.file)
-    traj = mission.trajectory()
     if args.mission_command == "check":
-        print(f"companion: {args.file}: mission {mission.name!r} is valid: {len(mission.segments)} "
-              f"segments, {traj.duration:.1f} s, end action {mission.end_action}")
+        checked = load_checked(args.file, vehicle=args.airframe, strict=args.strict)
+        mission, rep = checked.mission, checked.report
+        for w in rep.warnings:
+            print(f"companion: warning: {w}", file=sys.stderr)
+        print(f"companion: {args.file}: mission {mission.name!r} is valid for the {args.airframe}: "
+              f"{len(mission.segments)} segments, {rep.duration_s:.1f} s, end action "
+              f"{mission.end_action}")
+        for s in rep.segments:
+            if s.kind == "hold":
+                print(f"  segment {s.index}: hold {s.duration_s:.1f} s")
+            else:
+                print(f"  segment {s.index}: {s.length_m:.2f} m in {s.duration_s:.2f} s, average "
+                      f"{s.average_m_s:.2f} m/s, peak {s.peak_m_s:.2f} m/s")
         return 0
+    from companion.mission import load_mission
+    from companion.plan import import_plan
+
+    mission = import_plan(args.file).mission if args.file.suffix == ".plan" else load_mission(args.file)
     from companion.evaluation.plots import write_mission_figure
 
     out = args.out or args.file.with_suffix(".png")
@@ -340,14 +390,19 @@ def _fly(args: argparse.Namespace) -> int:
     import signal
 
     from companion.flight.fly import FlightConfig, FlightEnded, FlightResult, fly
-    from companion.plan import load_any
+    from companion.missioncheck import load_checked
 
-    mission = load_any(args.mission)  # an invalid mission is refused before anything connects
+    # an invalid or dangerous mission is refused before anything connects
+    checked = load_checked(args.mission, vehicle=args.airframe, strict=args.strict)
+    for w in checked.report.warnings:
+        print(f"companion: warning: {w}", file=sys.stderr)
+    mission = checked.mission
     mqtt = _mqtt_config(args, commands=args.mqtt_commands) if args.mqtt else None
     cfg = FlightConfig(url=args.url, mission=mission, method=args.method, model=args.model,
                        fc_profile=args.fc_profile, log_dir=args.log, vehicle=args.vehicle,
                        fault=args.fault, time_scale=args.time_scale,
-                       allow_uncorrected=args.allow_uncorrected, mqtt=mqtt)
+                       allow_uncorrected=args.allow_uncorrected, mqtt=mqtt,
+                       airframe=args.airframe)
     async def flight() -> FlightResult:
         # SIGTERM (a container stop, systemd) cancels the flight, which commands Hold first
         task = asyncio.current_task()
@@ -445,17 +500,52 @@ def _fleet(args: argparse.Namespace) -> int:
 def _demo(args: argparse.Namespace) -> int:
     from companion.flight.demo import demo
 
-    demo(args.out, speed=args.speed)
+    given: dict[str, Any] = {k: v for k, v in (("instance", args.instance),
+                                                ("scenario", args.scenario)) if v is not None}
+    if args.methods is not None:
+        given["methods"] = [m.strip() for m in args.methods.split(",") if m.strip()]
+    demo(args.out, speed=args.speed, **given)
     return 0
 
 
 def _flight_report(args: argparse.Namespace) -> int:
-    from companion.flight.report import summary, write_report
+    from companion.flight.report import LEGEND, summary, write_report
 
     out = write_report(args.log, args.out or args.log.with_suffix(".png"))
     for k, v in summary(args.log).items():
         print(f"{k:>14}: {v:.3f}")
+    for line in LEGEND:
+        print(f"  {line}")
     print(f"companion: wrote {out}")
+    return 0
+
+
+def _px4_compare(args: argparse.Namespace) -> int:
+    import shlex
+
+    from companion.evaluation.px4compare import AUTOPILOTS, CONDITIONS, METHODS, compare, table
+    from companion.flight.px4sih import find_px4_sih
+
+    autopilots = args.autopilots.split(",")
+    conditions = list(CONDITIONS) if args.conditions == "all" else args.conditions.split("|")
+    methods = args.methods.split(",")
+    for given, known, what in ((autopilots, AUTOPILOTS, "autopilot"),
+                               (conditions, list(CONDITIONS), "condition"),
+                               (methods, METHODS, "method")):
+        unknown = [g for g in given if g not in known]
+        if unknown:
+            raise ValueError(f"unknown {what} {unknown[0]!r}: one of {', '.join(known)}")
+    if args.runs < 1:
+        raise ValueError(f"--runs must be at least 1, got {args.runs}")
+    flights = compare(autopilots, conditions, methods, args.runs, Path(args.mission),
+                      args.instance, args.px4_sih or find_px4_sih(), shlex.split(args.sitl_args))
+    text = (f"Mission {args.mission}, {args.runs} flight(s) per cell (medians); deviations in "
+            "cm from the mission's path, on the ground truth and on the estimate the companion "
+            "flew on.\n\n" + table(flights, autopilots) + "\n")
+    args.out.parent.mkdir(parents=True, exist_ok=True)
+    args.out.write_text(text)
+    print(text)
+    print(f"companion: wrote {args.out}")
     return 0
 
 
@@ -465,7 +555,8 @@ def main(argv: Sequence[str] | None = None) -> int:
                         format="%(asctime)s %(levelname)s %(name)s: %(message)s")
     handlers = {"dataset": _dataset, "train": _train, "predict-report": _report, "models": _models,
                 "eval": _eval, "sweep": _sweep, "tune": _tune, "mission": _mission, "fly": _fly,
-                "fleet": _fleet, "command": _command, "demo": _demo, "report": _flight_report}
+                "fleet": _fleet, "command": _command, "demo": _demo, "report": _flight_report,
+                "px4-compare": _px4_compare}
     try:
         return handlers[args.command](args)
     except ModuleNotFoundError as exc:

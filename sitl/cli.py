@@ -56,8 +56,9 @@ def build_parser() -> argparse.ArgumentParser:
                      help="a fault, repeatable: thrust_loss:rotor=3,efficiency=0.7[,onset_s=4,"
                      "ramp_s=2] | thrust_loss:paper_propeller=2,efficiency=0.7 | "
                      "attitude_bias:roll_rad=-0.14 | wind:north_m_s=2,gust_m_s=1")
-    run.add_argument("--scenario", type=Path, help="a scenario YAML file with a faults: list "
-                     "(and optionally an estimate: profile)")
+    run.add_argument("--scenario", type=Path, help="a scenario: a short name from "
+                     "params/scenarios/ (f1star) or a YAML file with a faults: list (and "
+                     "optionally an estimate: profile)")
     run.add_argument("--estimate", metavar="PROFILE", help="what the controller and the "
                      "telemetry see: ideal (the truth), mocap, vision, gnss, or a profile file; "
                      "PROFILE@50ms adds an output delay (default: the scenario's, else ideal)")
@@ -68,6 +69,9 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--tlog-link", choices=TLOG_LINKS, default="gcs",
                      help="the link --tlog records (default gcs: what QGroundControl or MAVProxy "
                      "on the GCS link sees; offboard: the companion's link)")
+    run.add_argument("--truth-log", type=Path, metavar="CSV",
+                     help="write the ground truth beside the estimate here, per commander period "
+                          "(as PX4 SIH's ULog holds vehicle_local_position_groundtruth)")
     run.add_argument("--bind", default="0.0.0.0", help="address to listen on (default 0.0.0.0)")
     run.add_argument("--offboard-port", type=_port, help="offboard link local port (14580+i)")
     run.add_argument("--offboard-remote", type=_address, metavar="HOST:PORT",
@@ -182,7 +186,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         options = ServerOptions(
             instance=args.instance, speed=args.speed, fc=args.fc, vehicle=args.vehicle,
             faults=_faults(args.fault, args.scenario), tlog=args.tlog,
-            tlog_link=args.tlog_link, bind=args.bind,
+            tlog_link=args.tlog_link, truth_log=args.truth_log, bind=args.bind,
             offboard_port=args.offboard_port, offboard_remote=args.offboard_remote,
             gcs_port=args.gcs_port, gcs_remote=args.gcs_remote,
             offboard_partner=args.offboard_partner, gcs_partner=args.gcs_partner,

@@ -16,12 +16,14 @@ import time
 from collections.abc import AsyncIterator, Callable
 from contextlib import asynccontextmanager
 from pathlib import Path
+from types import SimpleNamespace
 from typing import Any
 
 import aiomqtt
 import pytest
 from pymavlink.dialects.v20 import common as mav
 
+from companion.flight import fly as fly_module
 from companion.flight.fly import FlightConfig, FlightEnded, FlightError, fly
 from companion.ground.mqtt import MqttConfig
 from companion.mission import Mission, load_mission
@@ -266,10 +268,13 @@ def wait_disarmed(c: MavClient, sysid: int, timeout_s: float = 30.0) -> FlightMo
 
 
 async def test_a_path_below_the_ground_lands_in_hold_and_the_next_flight_flies(
-        tmp_path: Path) -> None:
+        tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
     """The reported bug: start 3 m below home. The vehicle touches down in Offboard; the
     companion commands Land (accepted there), the autopilot disarms and ends in Hold, not in
-    Offboard, and the next flight arms and flies."""
+    Offboard, and the next flight arms and flies. The mission check refuses this mission
+    before arming (companion/missioncheck.py); it is switched off here to reach the flight's
+    own defence, which holds where the check cannot see (ground higher than home)."""
+    monkeypatch.setattr(fly_module, "check_mission", lambda *_a, **_k: SimpleNamespace(errors=[]))
     with sitl_process(speed=SPEED) as sitl:
         cfg = FlightConfig(url=sitl.mavsdk_url, mission=short_mission(tmp_path, 3.0, "under"),
                            method="none", log_dir=tmp_path, time_scale=SPEED)

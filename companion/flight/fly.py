@@ -38,7 +38,7 @@ import numpy.typing as npt
 
 from companion.config import load_tracker_config, method_for
 from companion.evaluation.metrics import path_deviation, tracking_error
-from companion.flight.flightlog import FlightLog, log_name
+from companion.flight.flightlog import FlightLog, log_name, mission_header
 from companion.flight.link import FCLink, LinkError
 from companion.flight.relearner import Relearner, RelearnerError
 from companion.flight.supervisor import (
@@ -53,6 +53,7 @@ from companion.flight.supervisor import (
 from companion.ground.mqtt import GroundLink, MqttConfig
 from companion.learning.model import Model, ModelError, load_model
 from companion.mission import Mission
+from companion.missioncheck import DEFAULT_VEHICLE, check_mission, load_limits
 from companion.tracker import Command, Relearned, Tracker
 from companion.trajectory import through
 
@@ -92,6 +93,10 @@ class FlightConfig:
     allow_uncorrected: bool = False  # fly method none when the model cannot be loaded
     mqtt: MqttConfig | None = None  # the ground link, off unless configured
     corridor_m: float | None = None  # deviation corridor about the path (None: params' flight)
+    # more `# key: value` lines for the flight log, what the caller knows and the companion
+    # cannot (the demo: the fault's description and onset, from the SITL it started)
+    log_meta: tuple[tuple[str, str], ...] = ()
+    airframe: str = DEFAULT_VEHICLE  # whose limits the mission is checked against (before arming)
 
 
 @dataclass(frozen=True)
@@ -120,6 +125,10 @@ def prepare(cfg: FlightConfig) -> tuple[Tracker, str]:
     """The Tracker for this flight, or FlightError before anything flies."""
     if cfg.method not in METHODS:
         raise FlightError(f"unknown method {cfg.method!r} ({', '.join(METHODS)})")
+    report = check_mission(cfg.mission, load_limits(cfg.airframe),
+                           lambda keys: f"mission {cfg.mission.name}: {'.'.join(map(str, keys))}")
+    if report.errors:  # the CLI has said it by file and line already; a library caller hears it here
+        raise FlightError("refusing to take off: " + "; ".join(report.errors))
     tcfg = load_tracker_config()
     method_name = cfg.method
     model: Model | None = None
@@ -137,7 +146,7 @@ def prepare(cfg: FlightConfig) -> tuple[Tracker, str]:
     tracker = Tracker(cfg.mission.trajectory(), method, tcfg,
                       model=model if method.uses_predictor else None)
     # load the compiled closest-point kernel now, not on the first control step
-    tracker.trajectory.closest(tracker.trajectory.position(0.0), t_hint=0.0, window_s=1.0)
+    tracker.trajectory.closest(tracker.trajectory.position(0.0), s_hint=0.0, window_m=1.0)
     return tracker, method_name
 
 
@@ -237,6 +246,24 @@ async def _ended_before_mission(fc: FCLink, sup: Supervisor, command: str,
     return FlightResult(path, nan, nan, nan, 0, 0, nan, method, ended_by=f"ground: {command}")
 
 
+async def _check_fence(fc: FCLink, cfg: FlightConfig) -> None:
+    """The mission against the connected autopilot's own geofence, before arming (the offline
+    check knows only the SITL's defaults). An autopilot that does not answer keeps those."""
+    try:
+        horizontal, vertical = await fc.geofence()
+    except LinkError as exc:
+        log.warning("the autopilot's geofence is unknown (%s): checked against the defaults", exc)
+        return
+    limits = replace(load_limits(cfg.airframe), fence_horizontal_m=horizontal,
+                     fence_ceiling_m=vertical)
+    report = check_mission(cfg.mission, limits,
+                           lambda keys: f"mission {cfg.mission.name}: {'.'.join(map(str, keys))}")
+    if report.errors:
+        raise FlightError("refusing to take off: the mission against the autopilot's geofence "
+                          f"(GF_MAX_HOR_DIST {horizontal:g} m, GF_MAX_VER_DIST {vertical:g} m): "
+                          + "; ".join(report.errors))
+
+
 async def _fly(cfg: FlightConfig, tracker: Tracker, method_name: str,
                relearner: Relearner | None, say: Callable[[str], None],
                ground: GroundLink | None, ground_task: asyncio.Task[None] | None) -> FlightResult:
@@ -255,6 +282,7 @@ async def _fly(cfg: FlightConfig, tracker: Tracker, method_name: str,
         early = ground.take_command() if ground is not None else None
         if early is not None:  # accepted while connecting: refused here, before anything flies
             raise FlightError(f"ground command {early!r} before take-off: not taking off")
+        await _check_fence(fc, cfg)
         stage("connected", f"connected to {cfg.url}; arming and taking off to "
               f"{mission.takeoff_altitude_m} m")
         try:  # a ground command ends take-off and the offboard start at once
@@ -330,8 +358,8 @@ class _Guard:
             raise Breach("outside-control", who)
         if self.fc.cells.landed_state == "ON_GROUND":  # in Offboard, armed: a path underground
             raise Breach("ground-contact", "touched the ground in Offboard at down "
-                         f"{self.fc.cells.position[2]:.2f} m (local NED): is the path below "
-                         "the ground?")
+                         f"{self.fc.cells.position[2]:+.2f} m from home (NED): is the path "
+                         "below the ground?")
         silent = time.monotonic() - self.fc.cells.position_at
         if silent > self.link_timeout_s:
             raise Breach("link-lost", f"lost the flight controller: no telemetry for {silent:.1f} s")
@@ -367,7 +395,13 @@ async def _offboard(fc: FCLink, cfg: FlightConfig, tracker: Tracker, method_name
     flightlog = FlightLog(path, {"vehicle": cfg.vehicle, "mission": mission.name,
                                  "method": method_name, "fault": cfg.fault,
                                  "fc_profile": cfg.fc_profile, "rate_hz": f"{1 / dt:g}",
-                                 "time_scale": f"{cfg.time_scale:g}"})
+                                 "time_scale": f"{cfg.time_scale:g}",
+                                 # positions in the log are NED from home; home in the
+                                 # autopilot's local frame, m (its origin is the first fix)
+                                 "frame": "NED from home",
+                                 "home_local_ned_m": " ".join(f"{x:.3f}" for x in fc.home),
+                                 **mission_header(mission, fc.clock.now(time.monotonic())),
+                                 **dict(cfg.log_meta)})
     periods: list[float] = []
     end_action: str = mission.end_action
     ended_by = "mission"
@@ -411,7 +445,7 @@ async def _mission(fc: FCLink, tracker: Tracker, flightlog: FlightLog, cfg: Flig
             late_ms = (time.monotonic() - deadline) * 1e3
             state["last_tick"] = time.monotonic()
             p, v = fc.cells.position.copy(), fc.cells.velocity.copy()
-            sample_at = fc.cells.position_at
+            sample_at, valid_s = fc.cells.position_at, fc.cells.position_valid_s
             begin = time.perf_counter()
             age_s = fc.sample_age_s()  # the estimate's delay and the link's, autopilot seconds
             due = tracker.observe(k * dt, p, v, age_s)
@@ -440,7 +474,8 @@ async def _mission(fc: FCLink, tracker: Tracker, flightlog: FlightLog, cfg: Flig
             last_send = now
             try:
                 flightlog.step(cmd, p, v, relearned=relearned, step_ms=step_ms,
-                               late_ms=late_ms, latency_ms=latency_ms, age_ms=1e3 * age_s)
+                               late_ms=late_ms, latency_ms=latency_ms, age_ms=1e3 * age_s,
+                               fc_time_s=valid_s)
             except OSError as exc:  # a full disk, a failing card: the flight cannot be recorded
                 raise Breach("failure", f"the flight log {flightlog.path} failed: {exc}") from None
             view.command = cmd  # the ground's telemetry task reads the newest

@@ -29,6 +29,7 @@ from mavsdk.asyncio import ComponentType, Configuration, Mavsdk
 from mavsdk.asyncio.plugins.action import ActionAsync
 from mavsdk.asyncio.plugins.mavlink_direct import MavlinkDirectAsync
 from mavsdk.asyncio.plugins.offboard import OffboardAsync, PositionNedYaw, VelocityNedYaw
+from mavsdk.asyncio.plugins.param import ParamAsync
 from mavsdk.asyncio.plugins.telemetry import TelemetryAsync
 
 from companion.flight.clock import AutopilotClock
@@ -56,7 +57,8 @@ class LinkError(RuntimeError):
 class Cells:
     """The newest value of each telemetry stream and when it arrived (time.monotonic, s)."""
 
-    position: Array = field(default_factory=lambda: np.full(3, np.nan))  # m, NED
+    position: Array = field(default_factory=lambda: np.full(3, np.nan))  # m, NED from home
+    local: Array = field(default_factory=lambda: np.full(3, np.nan))  # m, the autopilot's local NED
     velocity: Array = field(default_factory=lambda: np.full(3, np.nan))  # m/s, NED
     position_at: float = -math.inf
     armed: bool = False
@@ -115,10 +117,17 @@ class FCLink:
         self.telemetry: TelemetryAsync | None = None
         self.action: ActionAsync | None = None
         self.offboard: OffboardAsync | None = None
+        self.param: ParamAsync | None = None
         self.armed_by_us = False  # the arm request was accepted: from here a failure must land
         self.on_status_text: Any = None  # (severity, text) -> None, for each STATUSTEXT
         self.activity = "connecting"  # what the link is doing for the flight, for the ground
         self.last_setpoint: Array = np.full(3, np.nan)  # m, NED: the newest position sent
+        # Where the mission frame's origin lies in the autopilot's local NED frame, m: the
+        # vehicle's position at rest before arming (home, as PX4 sets it at arming). PX4's local
+        # origin is where EKF2 first had a GNSS fix, so the ground is anywhere near z = 0
+        # (about -0.8..+0.8 m measured on PX4 SIH): missions fly relative to home, never at
+        # absolute local z. Telemetry in `cells.position` is relative to it, setpoints added to it.
+        self.home = np.zeros(3)
         self._released = False  # offboard given up to someone else: nothing is sent any more
 
     async def __aenter__(self) -> FCLink:
@@ -140,6 +149,7 @@ class FCLink:
         self.telemetry, self.action = TelemetryAsync(system), ActionAsync(system)
         self.offboard = OffboardAsync(system)
         self.direct = MavlinkDirectAsync(system)
+        self.param = ParamAsync(system)
         self._start_streams()
         with contextlib.suppress(Exception):  # an autopilot may refuse: its default rate serves
             await self.telemetry.set_rate_position_velocity_ned(self.telemetry_rate_hz)
@@ -152,7 +162,8 @@ class FCLink:
         async def position() -> None:
             async for pv in tel.subscribe_position_velocity_ned():
                 p, v = pv.position, pv.velocity
-                c.position = np.array([p.north_m, p.east_m, p.down_m])
+                c.local = np.array([p.north_m, p.east_m, p.down_m])
+                c.position = c.local - self.home
                 c.velocity = np.array([v.north_m_s, v.east_m_s, v.down_m_s])
                 c.position_at = time.monotonic()
                 c.samples += 1
@@ -280,6 +291,15 @@ class FCLink:
                 if at >= since and severity in _SEVERE]
         return "; ".join(dict.fromkeys(seen))  # in order, each once
 
+    async def geofence(self) -> tuple[float, float]:
+        """The autopilot's own fence (m): GF_MAX_HOR_DIST and GF_MAX_VER_DIST, 0 disabled."""
+        assert self.param is not None
+        p = self.param
+        # 3 s each: on a lossy link the flight goes on with the defaults rather than wait
+        horizontal = await self._request("GF_MAX_HOR_DIST", p.get_param_float("GF_MAX_HOR_DIST"), 3.0)
+        vertical = await self._request("GF_MAX_VER_DIST", p.get_param_float("GF_MAX_VER_DIST"), 3.0)
+        return float(horizontal), float(vertical)
+
     async def wait_until(self, what: str, predicate: Any, timeout_s: float) -> None:
         deadline = time.monotonic() + timeout_s
         while not predicate():
@@ -294,15 +314,39 @@ class FCLink:
                               timeout_s)
         await self.wait_until("position telemetry", lambda: self.cells.samples > 0, timeout_s)
         await self.leave_unarmable_mode()
+        await self.set_home_at_rest()
         await self._request("set takeoff altitude", self.action.set_takeoff_altitude(altitude_m))
         self.activity = "arming"
         await self._request("arm", self.action.arm())
         self.armed_by_us = True
         self.activity = "takeoff"
         await self._request("takeoff", self.action.takeoff())
-        await self.wait_until(f"the take-off to {altitude_m:.1f} m",
+        await self.wait_until(f"the take-off to {altitude_m:.1f} m above home",
                               lambda: abs(-self.cells.position[2] - altitude_m) < 0.15,
                               timeout_s)
+
+    async def set_home_at_rest(self, duration_s: float = 0.5) -> None:
+        """The mission frame's origin: the mean local position over `duration_s` (wall) at rest,
+        before arming (one sample would carry the estimate's white noise into the whole
+        flight). Refused in the air: a vehicle flying already has no ground to measure."""
+        if self.cells.in_air:
+            raise LinkError("the vehicle is in the air already: the companion arms and takes off "
+                            "itself, from the ground")
+        seen, samples = self.cells.samples, list[Array]()
+        deadline = time.monotonic() + duration_s
+        while time.monotonic() < deadline or not samples:
+            if self.cells.samples != seen:
+                seen = self.cells.samples
+                samples.append(self.cells.local.copy())
+            await asyncio.sleep(0.005)
+            if time.monotonic() > deadline + 5.0:
+                raise LinkError("no position telemetry at rest to set home from")
+        home = np.mean(samples, axis=0)
+        if not np.all(np.isfinite(home)):
+            raise LinkError(f"the position at rest is not finite ({home}): no home")
+        self.home = home
+        self.cells.position = self.cells.local - home
+        log.info("home (the mission frame's origin) at local NED %s m", np.round(home, 3))
 
     async def start_offboard(self, r: Array, r_v: Array, period_s: float, lead_s: float = 0.5,
                              attempts: int = 3, confirm_s: float = 3.0) -> None:
@@ -343,6 +387,7 @@ class FCLink:
             return
         assert self.offboard is not None
         self.last_setpoint = r
+        r = r + self.home  # the mission frame to the autopilot's local frame
         self.offboard._plugin.set_position_velocity_ned(
             PositionNedYaw(float(r[0]), float(r[1]), float(r[2]), yaw_deg),
             VelocityNedYaw(float(r_v[0]), float(r_v[1]), float(r_v[2]), yaw_deg))

@@ -1,0 +1,55 @@
+"""The unchanged companion against the real PX4 autopilot (PX4 SIH), scored on PX4's ground truth.
+
+PX4 SIH runs in real time only: few, short flights. Its telemetry is EKF2's estimate, so every
+figure here is taken on the ULog's ground truth, and a flight is believed only if the truth
+climbed (about 1 flight in 5 SIH leaves the vehicle on the ground while EKF2 believes it flew:
+`companion px4-compare` flies such a flight again). The same flights our SITL flies too, so the
+comparison's two halves are both exercised.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+
+from companion.evaluation.px4compare import compare, table
+from companion.flight.px4sih import find_px4_sih
+
+pytestmark = pytest.mark.mavlink
+ROOT = Path(__file__).resolve().parents[1]
+SLALOM = ROOT / "missions" / "paper-slalom.yaml"
+WEAK_ROTOR = "rotor 3 at 70 %, set before take-off"
+
+
+def test_best_beats_uncorrected_on_px4_with_a_weak_rotor_on_truth() -> None:
+    """Rotor 3 at 70 % (CA_ROTOR2_CT scaled by 1/0.7: the allocator over-estimates it, which to
+    the controller is a rotor at 70 %), set before take-off, RTK-grade GNSS."""
+    script = find_px4_sih()
+    if script is None:
+        pytest.skip("PX4 SIH not found: set PX4_SIH to the px4-sih script (../shared/px4-sih/)")
+    flights = compare(["px4-rtk"], [WEAK_ROTOR], ["none", "best"], 1, SLALOM, 9, script)
+    print(table(flights, ["px4-rtk"]))
+    none, best = flights
+    for f in flights:
+        assert not f.failed, f.failed
+        assert f.truth.align_rms_cm < 10.0  # the companion's log is the ULog's estimate, from home
+        assert f.truth.est_error_p50_cm < 15.0  # RTK-grade (measured 6-9 cm; stock GNSS: 28)
+    # measured 31.2 against 17.2 cm
+    assert best.truth.avg_dev_cm < none.truth.avg_dev_cm
+
+
+def test_our_sitl_scored_on_its_truth_log_as_px4_on_its_ulog() -> None:
+    """The same comparison's SITL half (one flight, real time as PX4): its truth log, aligned
+    and scored the same way. The vision estimate puts the truth about a centimetre off what the
+    companion saw (measured 3.2 cm median with rotor 3 at 70 %; best 5.5 cm on the truth against
+    18.9 uncorrected)."""
+    flights = compare(["sitl"], [WEAK_ROTOR], ["best"], 1, SLALOM, 30, None,
+                      ["--estimate", "vision"])
+    print(table(flights, ["sitl"]))
+    (best,) = flights
+    assert not best.failed, best.failed
+    assert best.truth.align_rms_cm < 5.0
+    assert 0.2 < best.truth.est_error_p50_cm < 6.0  # vision: centimetres, never zero
+    assert best.truth.climbed_m > 0.8
+    assert best.truth.avg_dev_cm < 10.0
