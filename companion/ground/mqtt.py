@@ -220,6 +220,13 @@ class GroundLink:
                 self._requeue(kind, payload)  # not lost with the connection
                 raise
             self.sent += 1
+            # A cancel that lands as the publish completes can be swallowed on the way (3.11's
+            # wait_for returns the result instead): the task then waited on an empty queue
+            # "cancelling" for ever and fly() never returned (measured, test_mqtt.py, 3 of 4
+            # runs of the file with telemetry in every phase). Honour it here.
+            task = asyncio.current_task()
+            if task is not None and task.cancelling():
+                raise asyncio.CancelledError
 
     def _requeue(self, kind: str, payload: bytes) -> None:
         with contextlib.suppress(asyncio.QueueFull):
