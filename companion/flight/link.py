@@ -16,6 +16,7 @@ import logging
 import math
 import time
 import weakref
+from collections import deque
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
 from types import TracebackType
@@ -36,6 +37,11 @@ from companion.flight.clock import AutopilotClock
 Array = npt.NDArray[np.float64]
 log = logging.getLogger("companion.link")
 _JSON_MAX = 4096  # bytes: a MAVLink message's fields as JSON are far smaller; more is not one
+# STATUSTEXT severities that explain a refusal or a failsafe (MAVSDK's StatusTextType names)
+_SEVERE = frozenset({"EMERGENCY", "ALERT", "CRITICAL", "ERROR", "WARNING"})
+REASON_WAIT_S = 0.5  # wall s a refusal waits for the STATUSTEXT that explains it
+HEARTBEAT_WAIT_S = 2.5  # wall s: mode and arming arrive with the 1 Hz HEARTBEAT
+UNARMABLE_MODES = frozenset({"OFFBOARD", "LAND", "RETURN_TO_LAUNCH"})  # PX4 refuses to arm there
 
 
 class LinkError(RuntimeError):
@@ -58,10 +64,21 @@ class Cells:
     armed: bool = False
     in_air: bool = False
     flight_mode: str = "UNKNOWN"  # from HEARTBEAT: 1 Hz
+    heartbeat_at: float = -math.inf  # when the newest HEARTBEAT's mode arrived
     landed_state: str = "UNKNOWN"  # from EXTENDED_SYS_STATE: faster (PX4 onboard: 5 Hz)
     healthy: bool = False
     samples: int = 0  # position-velocity samples received
     position_valid_s: float | None = None  # autopilot time (s) the newest position was valid at
+    # for the ground (telemetry in every phase), not for control: NaN until first received
+    latitude_deg: float = math.nan  # WGS84, from GLOBAL_POSITION_INT
+    longitude_deg: float = math.nan
+    altitude_amsl_m: float = math.nan  # above mean sea level
+    altitude_relative_m: float = math.nan  # above home
+    battery_v: float = math.nan
+    battery_remaining_pct: float = math.nan  # 0-100
+    armable: bool = False  # MAVSDK's is_armable (the autopilot's pre-arm check)
+    # STATUSTEXT, newest last: (time.monotonic s, MAVSDK severity name, text)
+    status_texts: deque[tuple[float, str, str]] = field(default_factory=lambda: deque(maxlen=32))
 
 
 def _mavsdk_log(level: Any, message: str, file: str, line: int) -> bool:
@@ -102,6 +119,9 @@ class FCLink:
         self.offboard: OffboardAsync | None = None
         self.param: ParamAsync | None = None
         self.armed_by_us = False  # the arm request was accepted: from here a failure must land
+        self.on_status_text: Any = None  # (severity, text) -> None, for each STATUSTEXT
+        self.activity = "connecting"  # what the link is doing for the flight, for the ground
+        self.last_setpoint: Array = np.full(3, np.nan)  # m, NED: the newest position sent
         # Where the mission frame's origin lies in the autopilot's local NED frame, m: the
         # vehicle's position at rest before arming (home, as PX4 sets it at arming). PX4's local
         # origin is where EKF2 first had a GNSS fix, so the ground is anywhere near z = 0
@@ -159,6 +179,7 @@ class FCLink:
         async def mode() -> None:
             async for m in tel.subscribe_flight_mode():
                 c.flight_mode = getattr(m, "name", str(m))
+                c.heartbeat_at = time.monotonic()  # MAVSDK: one sample per HEARTBEAT
 
         async def landed() -> None:
             async for s in tel.subscribe_landed_state():
@@ -168,8 +189,32 @@ class FCLink:
             async for h in tel.subscribe_health_all_ok():
                 c.healthy = bool(h)
 
+        async def details() -> None:
+            async for h in tel.subscribe_health():
+                c.armable = bool(h.is_armable)
+
+        async def global_position() -> None:
+            async for g in tel.subscribe_position():
+                c.latitude_deg, c.longitude_deg = float(g.latitude_deg), float(g.longitude_deg)
+                c.altitude_amsl_m = float(g.absolute_altitude_m)
+                c.altitude_relative_m = float(g.relative_altitude_m)
+
+        async def battery() -> None:
+            async for b in tel.subscribe_battery():
+                c.battery_v, c.battery_remaining_pct = float(b.voltage_v), float(b.remaining_percent)
+
+        async def status_text() -> None:
+            async for st in tel.subscribe_status_text():
+                severity = getattr(st.type, "name", str(st.type))
+                c.status_texts.append((time.monotonic(), severity, str(st.text)))
+                log.log(logging.WARNING if severity in _SEVERE else logging.INFO,
+                        "autopilot %s: %s", severity.lower(), st.text)
+                if self.on_status_text is not None:
+                    self.on_status_text(severity, str(st.text))
+
         self._tasks = [asyncio.create_task(f(), name=f"telemetry-{f.__name__}")
-                       for f in (position, armed, in_air, mode, landed, health)]
+                       for f in (position, armed, in_air, mode, landed, health, details,
+                                 global_position, battery, status_text)]
         self._tasks += [asyncio.create_task(self._stamps(name), name=f"stamps-{name}")
                         for name in ("LOCAL_POSITION_NED", "SYSTEM_TIME", "TIMESYNC")]
 
@@ -218,6 +263,7 @@ class FCLink:
 
     # ------------------------------------------------------------------ requests
     async def _request(self, what: str, call: Any, timeout_s: float = 10.0) -> Any:
+        asked = time.monotonic()
         try:
             return await asyncio.wait_for(call, timeout_s)
         except TimeoutError:
@@ -225,8 +271,25 @@ class FCLink:
         except Exception as exc:  # MAVSDK raises <Plugin>Error with .result
             result = getattr(exc, "result", None)
             name = getattr(result, "name", result)
-            raise LinkError(f"{what} refused: {name or exc}",
-                            unanswered=name in ("TIMEOUT", "NO_SYSTEM", "CONNECTION_ERROR")) from None
+            unanswered = name in ("TIMEOUT", "NO_SYSTEM", "CONNECTION_ERROR")
+            why = "" if unanswered else await self._reason_since(asked)
+            raise LinkError(f"{what} refused: {name or exc}{why}", unanswered=unanswered) from None
+
+    async def _reason_since(self, since: float, wait_s: float = REASON_WAIT_S) -> str:
+        """The autopilot's STATUSTEXT explaining a refusal (PX4 sends it before the ack; MAVSDK
+        may hand it over a moment after the result), as " (autopilot: ...)", or ""."""
+        deadline = time.monotonic() + wait_s
+        while True:
+            texts = self.reasons(since)
+            if texts or time.monotonic() > deadline:
+                return f" (autopilot: {texts})" if texts else ""
+            await asyncio.sleep(0.02)
+
+    def reasons(self, since: float) -> str:
+        """The warnings and worse the autopilot sent since `since` (time.monotonic s), joined."""
+        seen = [text for at, severity, text in self.cells.status_texts
+                if at >= since and severity in _SEVERE]
+        return "; ".join(dict.fromkeys(seen))  # in order, each once
 
     async def geofence(self) -> tuple[float, float]:
         """The autopilot's own fence (m): GF_MAX_HOR_DIST and GF_MAX_VER_DIST, 0 disabled."""
@@ -246,13 +309,17 @@ class FCLink:
 
     async def arm_and_take_off(self, altitude_m: float, timeout_s: float = 60.0) -> None:
         assert self.action is not None
+        self.activity = "preflight"
         await self.wait_until("a healthy autopilot (health_all_ok)", lambda: self.cells.healthy,
                               timeout_s)
         await self.wait_until("position telemetry", lambda: self.cells.samples > 0, timeout_s)
+        await self.leave_unarmable_mode()
         await self.set_home_at_rest()
         await self._request("set takeoff altitude", self.action.set_takeoff_altitude(altitude_m))
+        self.activity = "arming"
         await self._request("arm", self.action.arm())
         self.armed_by_us = True
+        self.activity = "takeoff"
         await self._request("takeoff", self.action.takeoff())
         await self.wait_until(f"the take-off to {altitude_m:.1f} m above home",
                               lambda: abs(-self.cells.position[2] - altitude_m) < 0.15,
@@ -288,6 +355,7 @@ class FCLink:
         A denied or unconfirmed start is retried, the stream going on, `attempts` times; then
         LinkError. period_s and lead_s are wall seconds."""
         assert self.offboard is not None
+        self.activity = "offboard_start"
         await self._hold_stream(r, r_v, period_s, lead_s)
         why = ""
         for attempt in range(1, attempts + 1):
@@ -318,6 +386,7 @@ class FCLink:
         if self._released:
             return
         assert self.offboard is not None
+        self.last_setpoint = r
         r = r + self.home  # the mission frame to the autopilot's local frame
         self.offboard._plugin.set_position_velocity_ned(
             PositionNedYaw(float(r[0]), float(r[1]), float(r[2]), yaw_deg),
@@ -327,6 +396,20 @@ class FCLink:
         """Leave offboard for Hold (MAVSDK: stop the stream, then DO_SET_MODE Hold)."""
         assert self.offboard is not None
         await self._request("offboard stop (hold)", self.offboard.stop(), request_timeout_s)
+
+    async def leave_unarmable_mode(self) -> None:
+        """On the ground, disarmed, in a mode PX4 will not arm in (Offboard without a stream,
+        Land, Return: left so by an earlier flight that ended on the ground), switch to Hold,
+        which PX4 allows any disarmed vehicle, so that arming is not refused for it."""
+        assert self.action is not None
+        await self.wait_until("a HEARTBEAT", lambda: self.cells.flight_mode != "UNKNOWN",
+                              HEARTBEAT_WAIT_S)
+        c = self.cells
+        if not c.armed and c.flight_mode in UNARMABLE_MODES:
+            log.warning("disarmed in %s: switching to Hold to arm", c.flight_mode)
+            await self._request(f"Hold (from {c.flight_mode}, disarmed)", self.action.hold())
+            await self.wait_until(f"Hold instead of {c.flight_mode}",
+                                  lambda: c.flight_mode not in UNARMABLE_MODES, HEARTBEAT_WAIT_S)
 
     def hold_from_thread(self) -> None:
         """Hold, callable from a thread while the event loop may be blocked (the watchdog's

@@ -20,6 +20,7 @@ import errno
 import logging
 import os
 import textwrap
+import time
 from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING
@@ -37,6 +38,8 @@ log = logging.getLogger("companion.supervisor")
 # call abandoned before that deadlocks MAVSDK's teardown (the executor thread never returns).
 COMMAND_TIMEOUT_S = 10.0
 HEARTBEAT_WAIT_S = 1.3  # wall s: PX4 (and the SITL) send HEARTBEAT at 1 Hz of wall time
+REASON_WINDOW_S = 5.0  # wall s: the autopilot's warnings this recent explain an ending
+PRESSED_DOWN_M = 0.2  # m: a setpoint this far below a vehicle on the ground drove it there
 
 
 @dataclass(frozen=True)
@@ -61,6 +64,8 @@ ENDINGS = {e.kind: e for e in (
            "died, the control loop stalled (watchdog), the flight log unwritable"),
     Ending("link-lost", 7, "land", "no telemetry from the flight controller (link_timeout_s)"),
     Ending("takeoff", 8, "land", "the take-off or the offboard start failed after arming"),
+    Ending("ground-contact", 9, "land", "the vehicle touched the ground in Offboard (a path "
+           "below the ground): Land there, and the autopilot disarms"),
     Ending("signal", 143, "hold", "SIGTERM or Ctrl-C mid-flight"),
 )}
 
@@ -149,11 +154,16 @@ class Supervisor:
             return self.ended
         if kind == "corridor" and await self._outside_soon():
             kind, reason = "outside-control", self._outside_now()
+        if kind == "ground-contact" and not self._pressed_down() \
+                and await self._outside_at_next_heartbeat():
+            kind, reason = "outside-control", self._outside_now()
         ending = ENDINGS[kind]
         if ending.action == "none":
             self.fc.release_offboard()  # at once: MAVSDK's own re-sending stops too
             await self._outside_soon()  # then, commanding nothing, the next HEARTBEAT names it
             reason = self._outside_now() if reason == "outside control: landing" else reason
+            # disarmed and left in Offboard (PX4 keeps the mode): not ours to change now; the
+            # next flight switches to Hold before it arms (FCLink.leave_unarmable_mode)
             done = "streaming stopped, nothing commanded"
         else:
             done = commanded or await self._command(ending.action)
@@ -167,6 +177,21 @@ class Supervisor:
         with contextlib.suppress(Exception):  # LinkError: timed out, no one else in sight
             await self.fc.wait_until("a HEARTBEAT", lambda: not c.armed
                                      or c.flight_mode != "OFFBOARD", HEARTBEAT_WAIT_S)
+        return outside_control(self.fc) is not None
+
+    def _pressed_down(self) -> bool:
+        """On the ground with the companion's setpoint below it: the companion put it there
+        (a path underground), so Land at once, before the autopilot disarms it in Offboard."""
+        c = self.fc.cells
+        return bool(self.fc.last_setpoint[2] > c.position[2] + PRESSED_DOWN_M)
+
+    async def _outside_at_next_heartbeat(self) -> bool:
+        """Whether the next HEARTBEAT shows someone else in control: a vehicle disarmed from
+        outside in the air falls and lands before MAVSDK's 1 Hz HEARTBEAT says so."""
+        c, since = self.fc.cells, time.monotonic()
+        with contextlib.suppress(Exception):  # LinkError: no HEARTBEAT, judge by what is known
+            await self.fc.wait_until("a HEARTBEAT", lambda: c.heartbeat_at > since,
+                                     HEARTBEAT_WAIT_S)
         return outside_control(self.fc) is not None
 
     def _outside_now(self) -> str:
@@ -184,6 +209,9 @@ class Supervisor:
         return self._record("signal", f"stopped by a signal mid-flight: {done}")
 
     def _record(self, kind: str, message: str) -> FlightEnded:
+        why = self.fc.reasons(time.monotonic() - REASON_WINDOW_S)
+        if why and why not in message:  # the autopilot's own words: a failsafe, a refusal
+            message += f" (autopilot: {why})"
         self.ended = FlightEnded(kind, message)
         log.error("flight ended (%s, exit %d): %s", kind, self.ended.exit_code, message)
         if self.ground is not None:
