@@ -103,7 +103,7 @@ def test_the_span_reaches_the_clock_on_a_corner_cut() -> None:
     on the next leg the span covers both, and the nearer wins."""
     c = np.array([4.0, 0.0, -1.0])
     back = c + 4.0 * np.array([np.cos(np.radians(150)), np.sin(np.radians(150)), 0.0])
-    tr = concatenate([through([[0, 0, -1], c], speeds=1.0), hold(c, 0.5),
+    tr = concatenate([through(np.array([[0.0, 0.0, -1.0], c]), speeds=1.0), hold(c, 0.5),
                       through([c, back], speeds=1.0)])
     # 1.6 m from the corner, 10 degrees off the next leg: 0.28 m from it, 0.55 m from the last
     q = c + 1.6 * np.array([np.cos(np.radians(160)), np.sin(np.radians(160)), 0.0])
