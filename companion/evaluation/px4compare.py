@@ -164,7 +164,8 @@ def fly_once(ap: Autopilot, condition: Condition, method: str, mission: Path,
                     threading.Thread(target=gcs.set, args=(fault,), daemon=True).start()
             code = proc.wait()
         if code != 0:
-            raise RuntimeError(f"companion fly exited {code}:\n{''.join(output[-8:])}")
+            last = output[-1].strip() if output else ""
+            raise RuntimeError(f"companion fly exited {code} ({last})\n{''.join(output[-8:])}")
     finally:
         truth = ap.stop()
     logs = sorted(log_dir.glob(f"*_{method}_*.csv"), key=lambda f: f.stat().st_mtime)
