@@ -10,6 +10,7 @@ import select
 import socket
 import threading
 import time
+from collections.abc import Callable
 from pathlib import Path
 
 import pytest
@@ -30,9 +31,11 @@ class LossyRelay(threading.Thread):
     """SITL <-> companion, each datagram dropped with probability `loss` (seeded) or held for
     `delay_s`, order kept. Stops when asked (bounded: at most `max_s` seconds)."""
 
-    def __init__(self, sitl_port: int, loss: float, delay_s: float, max_s: float = 120.0) -> None:
+    def __init__(self, sitl_port: int, loss: float, delay_s: float, max_s: float = 120.0,
+                 drop: Callable[[bytes], bool] = lambda _d: False) -> None:
         super().__init__(daemon=True)
         self.sitl_port, self.loss, self.delay_s, self.max_s = sitl_port, loss, delay_s, max_s
+        self.drop = drop  # the SITL's datagrams this relay never passes on
         self.rng = random.Random(13)
         self.a = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)  # faces the SITL
         self.a.bind(("127.0.0.1", RELAY_IN))
@@ -51,7 +54,7 @@ class LossyRelay(threading.Thread):
             ready, _, _ = select.select([self.a, self.b], [], [], wait)
             for sock in ready:
                 data, _ = sock.recvfrom(65535)
-                if self.rng.random() < self.loss:
+                if self.rng.random() < self.loss or (sock is self.a and self.drop(data)):
                     self.dropped += 1
                     continue
                 out, dest = (self.b, to_companion) if sock is self.a else (self.a, to_sitl)
@@ -154,3 +157,38 @@ async def test_a_hostile_flood_while_flying_completes_close_to_clean_or_ends_in_
         assert "nothing commanded" in reason
     else:
         assert ENDINGS[kind].action == "hold", (kind, reason)
+
+
+def arm_ack(data: bytes) -> bool:
+    """A MAVLink 2 COMMAND_ACK (77) for MAV_CMD_COMPONENT_ARM_DISARM (400)."""
+    if len(data) < 12 or data[0] != 0xFD:
+        return False
+    msgid = int.from_bytes(data[7:10], "little")
+    return msgid == 77 and int.from_bytes(data[10:12], "little") == 400
+
+
+async def test_an_arm_whose_answer_is_lost_is_not_taken_for_a_refusal(tmp_path: Path) -> None:
+    """Every COMMAND_ACK of the arm lost on the way back: MAVSDK reports TIMEOUT though the
+    autopilot armed. Taken for a refusal, the companion walked away from an armed vehicle
+    ("refusing to take off: arm refused: TIMEOUT", the SITL armed in Hold, seen in CI with
+    60 % loss); the HEARTBEAT's armed flag decides, and an armed vehicle is landed."""
+    with sitl_process(speed=SPEED, instance=INSTANCE, mavsdk_port=RELAY_IN) as sitl:
+        relay = LossyRelay(sitl.offboard_port, 0.0, 0.0, drop=arm_ack)
+        relay.start()
+        cfg = FlightConfig(url=f"udpin://0.0.0.0:{MAVSDK_PORT}", mission=load_mission(SLALOM),
+                           method="none", log_dir=tmp_path, time_scale=SPEED)
+        try:
+            with pytest.raises(FlightEnded) as ended:
+                await fly(cfg)
+            assert relay.dropped >= 1  # the acks, and nothing else
+            for _ in range(20):  # HEARTBEATs at 1 Hz: the Land's touchdown and disarm
+                mode, armed = sitl_mode(sitl)
+                if not armed:
+                    break
+        finally:
+            relay.stop.set()
+            relay.join(timeout=5.0)
+    print(f"{ended.value.kind}: {ended.value}; SITL after: {mode}, armed {armed}")
+    assert ended.value.kind == "takeoff"  # the take-off failed: Land commanded (exit 8)
+    assert "arm refused: TIMEOUT" in str(ended.value)
+    assert not armed, mode  # landed and disarmed

@@ -36,6 +36,7 @@ from companion.flight.clock import AutopilotClock
 
 Array = npt.NDArray[np.float64]
 log = logging.getLogger("companion.link")
+ARMED_CHECK_S = 3.0  # wall s: three HEARTBEATs, for the armed flag after an unanswered arm
 _JSON_MAX = 4096  # bytes: a MAVLink message's fields as JSON are far smaller; more is not one
 # STATUSTEXT severities that explain a refusal or a failsafe (MAVSDK's StatusTextType names)
 _SEVERE = frozenset({"EMERGENCY", "ALERT", "CRITICAL", "ERROR", "WARNING"})
@@ -317,7 +318,17 @@ class FCLink:
         await self.set_home_at_rest()
         await self._request("set takeoff altitude", self.action.set_takeoff_altitude(altitude_m))
         self.activity = "arming"
-        await self._request("arm", self.action.arm())
+        try:
+            await self._request("arm", self.action.arm())
+        except LinkError as exc:
+            # No answer is not a refusal: the command may have armed the vehicle and only its
+            # COMMAND_ACK been lost (measured on a link losing 60 % of its datagrams). The
+            # HEARTBEAT's armed flag (1 Hz) decides; armed, the failure ends in a Land.
+            if exc.unanswered:
+                with contextlib.suppress(LinkError):
+                    await self.wait_until("armed", lambda: self.cells.armed, ARMED_CHECK_S)
+                self.armed_by_us = self.cells.armed
+            raise
         self.armed_by_us = True
         self.activity = "takeoff"
         await self._request("takeoff", self.action.takeoff())

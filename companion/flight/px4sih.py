@@ -3,7 +3,8 @@ and a ground station's parameter requests to any PX4-like autopilot (PX4 SIH or 
 
 PX4 SIH comes as a `px4-sih` script (../shared/px4-sih/ in this project's setting): found through
 $PX4_SIH, else `shared/px4-sih/px4-sih` beside a parent of this checkout or of the working
-directory. Ports as every PX4 SITL instance N: MAVSDK on udpin 14540+N, the GCS link on 18570+N.
+directory, else under /work. Ports as every PX4 SITL instance N: MAVSDK on udpin 14540+N, the
+GCS link on 18570+N.
 Instances 0..9 only: PX4's start script caps the offboard link's remote port at 14549.
 """
 
@@ -35,7 +36,9 @@ def find_px4_sih() -> Path | None:
     if given:
         return Path(given)
     here = Path(__file__).resolve()
-    for parent in (*here.parents, Path.cwd(), *Path.cwd().parents):
+    # /work: where this project's machines keep shared/ (a clean clone elsewhere, as CI's, finds
+    # it there too)
+    for parent in (*here.parents, Path.cwd(), *Path.cwd().parents, Path("/work")):
         candidate = parent / "shared" / "px4-sih" / "px4-sih"
         if candidate.is_file():
             return candidate
