@@ -20,9 +20,13 @@ from companion.flight.supervisor import ENDINGS
 from companion.mission import load_mission
 from sitl.mavlink.modes import FlightMode
 from tests.support import sitl_process
-from tests.test_flight_supervisor import SLALOM, SPEED, sitl_mode
+from tests.test_flight_supervisor import SLALOM, sitl_mode
 
 INSTANCE = 49
+# Real time: at 2x the SITL's 1 s offboard timeout (simulated) is 0.5 s of wall time, and in CI a
+# flight through the relay (a thread of this process, sharing its GIL with the companion) once
+# went that long without a setpoint and was returned by the SITL's failsafe.
+SPEED = 1.0
 RELAY_IN = 15640 + INSTANCE  # where the SITL's offboard link sends (its latched partner)
 MAVSDK_PORT = 15740 + INSTANCE  # where the companion listens
 
