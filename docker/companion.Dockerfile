@@ -7,6 +7,10 @@ COPY docker/requirements.txt /app/docker/requirements.txt
 RUN pip install --no-cache-dir --no-index --find-links /wheels -r /app/docker/requirements.txt \
     && rm -rf /wheels
 COPY companion /app/companion
+# The flight path still imports sitl's YAML reader, fault names and parameter paths
+# (sitl.yamlio, sitl.faults, sitl.layout, sitl.paths: numpy and PyYAML only); issue 15's shared
+# package and layer contracts take this out.
+COPY sitl /app/sitl
 COPY params /app/params
 COPY missions /app/missions
 ENV PYTHONPATH=/app NUMBA_CACHE_DIR=/tmp/numba MPLCONFIGDIR=/tmp/matplotlib
