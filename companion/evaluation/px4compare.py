@@ -17,7 +17,7 @@ import sys
 import tempfile
 import threading
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -96,7 +96,8 @@ class Autopilot:
     sitl_args: Sequence[str] = ()
     _px4: Px4Sih | None = None
     _sitl: SitlProcess | None = None
-    booted: int = field(default=0)
+    booted: int = 0
+    truth_csv: Path | None = None  # our SITL's truth log of the current boot
 
     def start(self) -> None:
         if self.kind.startswith("px4"):
@@ -107,14 +108,11 @@ class Autopilot:
             # saves every parameter set; CA_ROTOR2_CT would be scaled twice)
             self._px4.start(fresh=True)
         else:
+            self.truth_csv = self.work / f"truth-{self.booted}.csv"
             self._sitl = SitlProcess.start(
                 instance=self.instance, speed=SITL_SPEED, fc="px4",
                 args=["--truth-log", str(self.truth_csv), *self.sitl_args])
         self.booted += 1
-
-    @property
-    def truth_csv(self) -> Path:
-        return self.work / f"truth-{self.booted}.csv"
 
     @property
     def url(self) -> str:
@@ -135,8 +133,9 @@ class Autopilot:
             self._px4.stop()
             return newest_ulog(self._px4.log_dir)
         assert self._sitl is not None
+        assert self.truth_csv is not None
         self._sitl.stop()
-        return self.work / f"truth-{self.booted - 1}.csv"
+        return self.truth_csv
 
 
 def fly_once(ap: Autopilot, condition: Condition, method: str, mission: Path,
