@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import asyncio
 import logging
+import math
 import signal
 import sys
 import time
@@ -33,6 +34,17 @@ def _port(text: str) -> int:
     if not text.isdigit() or not 0 < int(text) < 65536:
         raise argparse.ArgumentTypeError(f"expected a UDP port 1..65535, got {text!r}")
     return int(text)
+
+
+def _param(text: str) -> tuple[str, float]:
+    name, sep, value = text.partition("=")
+    try:
+        number = float(value)
+    except ValueError:
+        number = math.nan
+    if not sep or not name or not math.isfinite(number):
+        raise argparse.ArgumentTypeError(f"expected NAME=VALUE with a finite number, got {text!r}")
+    return name, number
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -97,6 +109,9 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--link-seed", type=int, help="seed of the jitter (default: the instance)")
     run.add_argument("--link-delay-in", action="store_true",
                      help="delay what arrives on the offboard link as well (the same D +/- J)")
+    run.add_argument("--param", action="append", default=[], type=_param, metavar="NAME=VALUE",
+                     help="set a MAVLink parameter at start-up, repeatable, as PX4's `param set` "
+                     "in its startup script (e.g. COM_OF_LOSS_T=2); `sitl params` lists them")
     run.add_argument("--log-level", default="INFO", choices=["DEBUG", "INFO", "WARNING", "ERROR"])
     params = sub.add_parser("params", help="list the MAVLink parameters with defaults and units")
     params.add_argument("--file", type=Path, help="another parameter table file")
@@ -193,7 +208,8 @@ def main(argv: Sequence[str] | None = None) -> int:
             signing_key=args.signing_key, link_delay_ms=args.link_delay_ms,
             link_jitter_ms=args.link_jitter_ms, link_seed=args.link_seed,
             link_delay_in=args.link_delay_in,
-            estimate=_estimate(args.estimate, args.scenario), estimate_seed=args.estimate_seed)
+            estimate=_estimate(args.estimate, args.scenario), estimate_seed=args.estimate_seed,
+            param_values=args.param)
         return asyncio.run(_serve(options))
     except (ParamsError, FileNotFoundError, ValueError) as exc:
         print(f"sitl: {exc}", file=sys.stderr)

@@ -11,6 +11,12 @@ from companion.flight.sitlproc import SitlProcess
 
 __all__ = ["SitlProcess", "sitl_process"]
 
+# COM_OF_LOSS_T in wall seconds at any speed factor. The SITL counts the offboard timeout in
+# simulated time, as PX4 in lockstep does, so at --speed k a companion hiccup of 1/k s of a loaded
+# CI machine was an offboard failsafe (CI: a disarm test ended by a Return instead). A test about
+# the timeout itself passes its own --param COM_OF_LOSS_T.
+OFFBOARD_LOSS_WALL_S = 1.0
+
 # Instances 1..9 rotate so that consecutive tests never reuse a port still held by a slow stop.
 _instances = itertools.cycle(range(1, 10))
 
@@ -21,6 +27,8 @@ def sitl_process(*args: str, speed: float = 1.0, instance: int | None = None,
                  check_exit: bool = True, mavsdk_port: int | None = None) -> Iterator[SitlProcess]:
     """Start `python -m sitl run` and wait until it listens; SIGTERM it afterwards (exit 0)."""
     i = next(_instances) if instance is None else instance
+    if not any(a.startswith("COM_OF_LOSS_T=") for a in args):
+        args = ("--param", f"COM_OF_LOSS_T={min(60.0, OFFBOARD_LOSS_WALL_S * speed):g}", *args)
     # fc None: the SITL's own default profile, as `sitl run` without --fc
     sp = SitlProcess.start(instance=i, speed=speed, fc=None, args=args, env=extra_env,
                            wait=False, mavsdk_port=mavsdk_port)

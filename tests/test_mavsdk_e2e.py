@@ -17,7 +17,7 @@ from mavsdk.asyncio.plugins.offboard import OffboardAsync, PositionNedYaw, Veloc
 from mavsdk.asyncio.plugins.param import ParamAsync
 from mavsdk.asyncio.plugins.telemetry import FlightMode, LandedState, TelemetryAsync
 
-from tests.support import SitlProcess, sitl_process
+from tests.support import OFFBOARD_LOSS_WALL_S, SitlProcess, sitl_process
 
 pytestmark = pytest.mark.mavlink
 T = TypeVar("T")
@@ -166,7 +166,8 @@ async def test_mavsdk_flies_a_square_then_sees_the_offboard_failsafe_and_lands()
             stopped = time.monotonic()
             await first(tel.subscribe_flight_mode(), lambda f: f == FlightMode.LAND, 6.0)
             failsafe_after = (time.monotonic() - stopped) * speed
-            assert failsafe_after < 1.0 + 4.0  # COM_OF_LOSS_T + a heartbeat, in sim seconds
+            # COM_OF_LOSS_T (tests/support: 1 wall s, 2 sim s here) + a 1 Hz heartbeat, sim s
+            assert failsafe_after < OFFBOARD_LOSS_WALL_S * speed + 3.0
             await first(tel.subscribe_landed_state(), lambda s: s == LandedState.ON_GROUND, 30.0)
             await first(tel.subscribe_armed(), lambda a: not a, 10.0)  # auto-disarm
             assert any("Failsafe activated" in t for t in watch.texts), watch.texts

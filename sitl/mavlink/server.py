@@ -77,6 +77,7 @@ class ServerOptions:
     gcs_remote: Address | None = None  # default 127.0.0.1:14550
     sim_config: Path | None = None
     param_file: Path | None = None
+    param_values: Sequence[tuple[str, float]] = ()  # --param NAME=VALUE, as PX4's `param set`
     offboard_partner: Partner = "remote"  # PX4 with -t: the companion's address, fixed
     gcs_partner: Partner = "first"  # PX4's stock GCS link: the first ground station to write
     signing_key: Path | None = None  # PX4's key file; absent = signing off until SETUP_SIGNING
@@ -158,6 +159,10 @@ class SitlServer:
         self.estimates = shipped_estimates()
         if o.estimate.name in self.estimates:
             self.params.force("SIM_EST_PROF", self.estimates.index(o.estimate.name))
+        for name, value in o.param_values:  # last: a start-up `param set` wins, hooks included
+            reason = self.params.set(name, value)
+            if reason is not None:
+                raise ValueError(f"--param {name}={value:g}: {reason}")
         self.params.force("SIM_EST_DELAY", o.estimate.delay_s)
         self.params.on_change("SIM_EST_PROF", self._estimate_hook)
         self.params.on_change("SIM_EST_DELAY", self._estimate_hook)
