@@ -1,4 +1,7 @@
-"""`companion`: the command line of the companion (offline stage commands for now)."""
+"""`companion`: the companion's command line. It flies missions on a PX4-compatible flight
+controller (`fly`, `demo`, `fleet`, `command`, `report`), checks them (`mission`), and runs the
+offline stages behind the shipped models and gains (`dataset`, `train`, `predict-report`,
+`models`, `tune`, `eval`, `sweep`, `px4-compare`)."""
 
 from __future__ import annotations
 
@@ -10,6 +13,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 from companion.yamlfile import FileError
+from sitl.argparsing import HelpFormatter, RawDescriptionHelpFormatter, add_deprecated, add_version
 
 if TYPE_CHECKING:
     from companion.ground.mqtt import MqttConfig
@@ -17,12 +21,28 @@ if TYPE_CHECKING:
 log = logging.getLogger("companion")
 
 
-def build_parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(prog="companion", description=__doc__)
-    p.add_argument("--log-level", default="INFO", choices=["DEBUG", "INFO", "WARNING", "ERROR"])
-    sub = p.add_subparsers(dest="command", required=True)
+def _parser(sub: Any, name: str, **kw: Any) -> argparse.ArgumentParser:
+    """A subcommand whose help shows every option's default."""
+    kw.setdefault("formatter_class", HelpFormatter)
+    parser: argparse.ArgumentParser = sub.add_parser(name, **kw)
+    return parser
 
-    d = sub.add_parser("dataset", help="fly training references under training faults (SITL batch)")
+
+def build_parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(prog="companion", description=__doc__, formatter_class=HelpFormatter)
+    add_version(p)
+    p.add_argument("--log-level", default="INFO", choices=["DEBUG", "INFO", "WARNING", "ERROR"],
+                   help="what the companion logs on stderr")
+    sub = p.add_subparsers(dest="command", required=True)
+    for add in (_add_dataset, _add_train, _add_predict_report, _add_eval, _add_tune, _add_sweep,
+                _add_mission, _add_fly, _add_command, _add_fleet, _add_demo, _add_report,
+                _add_px4_compare, _add_models):
+        add(sub)
+    return p
+
+
+def _add_dataset(sub: Any) -> None:
+    d = _parser(sub, "dataset", help="fly training references under training faults (SITL batch)")
     d.add_argument("--faults", type=Path, required=True,
                    help="a dataset spec: tasks (faults) and trajectories (params/datasets/*.yaml)")
     d.add_argument("--out", type=Path, required=True, help="dataset directory to write")
@@ -30,7 +50,9 @@ def build_parser() -> argparse.ArgumentParser:
     d.add_argument("--vehicle", help="override the spec's vehicle")
     d.add_argument("--seed", type=int, help="override the spec's seed")
 
-    t = sub.add_parser("train", help="meta-train a model on a dataset (needs the train extra)")
+
+def _add_train(sub: Any) -> None:
+    t = _parser(sub, "train", help="meta-train a model on a dataset (needs the train extra)")
     t.add_argument("--data", type=Path, required=True, help="a dataset directory")
     t.add_argument("--out", type=Path, required=True, help="model directory, e.g. params/models/NAME")
     t.add_argument("--features", default="paper", help="feature set (paper, paper_residual, state, ...)")
@@ -42,76 +64,90 @@ def build_parser() -> argparse.ArgumentParser:
     t.add_argument("--config", type=Path, help="another learning.yaml")
     t.add_argument("--seed", type=int, help="override the config's seed")
 
-    r = sub.add_parser("predict-report", help="one-step and 5-step prediction errors of every "
-                       "predictor on the held-out test faults (needs the train extra)")
+
+def _add_predict_report(sub: Any) -> None:
+    r = _parser(sub, "predict-report", help="one-step and 5-step prediction errors of every "
+                "predictor on the held-out test faults (needs the train extra)")
     r.add_argument("--data", type=Path, required=True, help="a training dataset directory")
     r.add_argument("--features", default="paper,state", help="comma-separated feature sets")
     r.add_argument("--iterations", type=int, help="override params/learning.yaml")
-    r.add_argument("--out", type=Path, default=Path("out/prediction"))
-    r.add_argument("--scenarios", help="comma-separated scenario names (default F1*, F2*, bias-0.14)")
+    r.add_argument("--out", type=Path, default=Path("out/prediction"),
+                   help="directory of prediction.md and prediction.json")
+    r.add_argument("--scenarios", help="comma-separated scenario names (default: F1*, F2*, bias-0.14)")
 
-    e = sub.add_parser("eval", help="the paper's table and the ablations: closed-loop runs of "
-                       "every variant on the test scenarios (SITL batch mode, deterministic)")
-    e.add_argument("--scenarios", help="a scenarios file (default params/eval/scenarios.yaml)")
+
+def _add_eval(sub: Any) -> None:
+    e = _parser(sub, "eval", help="the paper's table and the ablations: closed-loop runs of "
+                "every variant on the test scenarios (SITL batch mode, deterministic)")
+    e.add_argument("--scenarios", help="a scenarios file (default: params/eval/scenarios.yaml)")
     e.add_argument("--only", help="comma-separated scenario names")
     e.add_argument("--fc", default="pd,px4", help="comma-separated FC profiles (pd, px4)")
     e.add_argument("--variants", help="comma-separated variants (default: all of "
                    "params/eval/variants.yaml)")
     e.add_argument("--runs", type=int, default=8, help="perturbed starts per row (median, worst)")
-    e.add_argument("--seed", type=int, default=0)
+    e.add_argument("--seed", type=int, default=0, help="seed of the perturbed starts")
     e.add_argument("--estimate", default="ideal", help="comma-separated estimate profiles the "
                    "autopilot and the Tracker fly on: ideal (the truth), mocap, vision, gnss, a "
-                   "file; NAME@50ms adds an output delay (default ideal; deviations are always "
-                   "measured on the truth)")
+                   "file; NAME@50ms adds an output delay (deviations are always measured on the "
+                   "truth)")
     e.add_argument("--workers", type=int, help="processes (default: one per CPU)")
     e.add_argument("--json", type=Path, help="write the rows as JSON here")
     e.add_argument("--plots", type=Path, help="write the figures into this directory")
 
-    u = sub.add_parser("tune", help="choose every variant's gains on the tuning set "
-                       "(params/eval/tuning.yaml; training missions and faults only)")
+
+def _add_tune(sub: Any) -> None:
+    u = _parser(sub, "tune", help="choose every variant's gains on the tuning set "
+                "(params/eval/tuning.yaml; training missions and faults only)")
     u.add_argument("--fc", default="pd,px4", help="comma-separated FC profiles")
     u.add_argument("--variants", help="comma-separated variants (default: all that have gains)")
     u.add_argument("--tuning", help="another tuning set file")
-    u.add_argument("--workers", type=int, default=2)
+    u.add_argument("--workers", type=int, default=2, help="processes")
     u.add_argument("--estimate", default="ideal", help="comma-separated estimate profiles to "
                    "tune under (ideal, mocap, vision, ...); gains tuned on a profile are kept as "
-                   "VARIANT@PROFILE and used by eval and sweeps flown on it (default ideal)")
-    u.add_argument("--out", type=Path, help="default params/tuned-gains.yaml")
+                   "VARIANT@PROFILE and used by eval and sweeps flown on it")
+    u.add_argument("--out", type=Path, help="the gains file to write (default: "
+                   "params/tuned-gains.yaml)")
 
-    sw = sub.add_parser("sweep", help="Monte-Carlo closed-loop runs over a grid of drawn faults, "
-                        "missions, FC profiles and variants (process pool or Ray); resumable",
-                        description="Fly every run of a grid file (params/sweeps/*.yaml) in the "
-                        "SITL batch mode and write one row per run to DIR/runs.parquet (or .csv), "
-                        "a summary per fault family and variant (DIR/summary.md, .json) and the "
-                        "distributions (DIR/plots/). Interrupted, the same command resumes.")
+
+def _add_sweep(sub: Any) -> None:
+    sw = _parser(sub, "sweep", help="Monte-Carlo closed-loop runs over a grid of drawn faults, "
+                 "missions, FC profiles and variants (process pool or Ray); resumable",
+                 description="Fly every run of a grid file (params/sweeps/*.yaml) in the "
+                 "SITL batch mode and write one row per run to DIR/runs.parquet (or .csv), "
+                 "a summary per fault family and variant (DIR/summary.md, .json) and the "
+                 "distributions (DIR/plots/). Interrupted, the same command resumes.")
     sw.add_argument("--grid", type=Path, required=True, help="the grid file")
     sw.add_argument("--out", type=Path, required=True, help="the sweep's directory")
     sw.add_argument("--workers", type=int, help="processes, or Ray CPUs with --ray local "
                     "(default: one per CPU)")
     sw.add_argument("--ray", metavar="ADDRESS", help="run on Ray: `local` starts a Ray instance "
                     "on this machine; else a cluster address for ray.init (auto, ray://HOST:10001)")
-    sw.add_argument("--format", choices=["parquet", "csv"], help="the table format (default "
+    sw.add_argument("--format", choices=["parquet", "csv"], help="the table format (default: "
                     "parquet if pyarrow is installed, else csv)")
     sw.add_argument("--no-plots", action="store_true", help="skip the distribution figures")
 
-    mi = sub.add_parser("mission", help="check, plot or describe mission files")
+
+def _add_mission(sub: Any) -> None:
+    mi = _parser(sub, "mission", help="check, plot or describe mission files")
     mi_sub = mi.add_subparsers(dest="mission_command", required=True)
-    mc = mi_sub.add_parser("check", help="validate a mission (YAML or QGroundControl .plan) "
-                           "against the ground, the fence, its obstacles and the vehicle's limits")
+    mc = _parser(mi_sub, "check", help="validate a mission (YAML or QGroundControl .plan) "
+                 "against the ground, the fence, its obstacles and the vehicle's limits")
     mc.add_argument("file", type=Path)
     _check_arguments(mc)
-    mp = mi_sub.add_parser("plot", help="draw a mission's path, altitude and speed")
+    mp = _parser(mi_sub, "plot", help="draw a mission's path, altitude and speed")
     mp.add_argument("file", type=Path)
     mp.add_argument("--out", type=Path, help="PNG to write (default: next to the mission)")
-    mi_sub.add_parser("schema", help="print the mission JSON Schema (for editor completion)")
+    _parser(mi_sub, "schema", help="print the mission JSON Schema (for editor completion)")
 
+
+def _add_fly(sub: Any) -> None:
     from companion.flight.supervisor import exit_code_table
 
-    f = sub.add_parser("fly", help="fly a mission on a PX4-compatible flight controller",
-                       formatter_class=argparse.RawDescriptionHelpFormatter,
-                       epilog="exit codes (code, kind, safe action commanded, meaning):\n"
-                       + exit_code_table() + "\n\nEvery ending after arming is also published "
-                       "on the ground link as an `ended` event with its kind and reason.")
+    f = _parser(sub, "fly", help="fly a mission on a PX4-compatible flight controller",
+                formatter_class=RawDescriptionHelpFormatter,
+                epilog="exit codes (code, kind, safe action commanded, meaning):\n"
+                + exit_code_table() + "\n\nEvery ending after arming is also published "
+                "on the ground link as an `ended` event with its kind and reason.")
     f.add_argument("mission", type=Path, help="a mission (YAML or QGroundControl .plan)")
     _check_arguments(f)
     f.add_argument("--url", default="udpin://0.0.0.0:14540", help="MAVSDK connection URL")
@@ -119,13 +155,15 @@ def build_parser() -> argparse.ArgumentParser:
                    help="none: uncorrected; paper: the method as published; rule: the "
                    "non-learned rule (no_predictor, tuned gains); best: the product")
     f.add_argument("--model", type=Path, help="model artifact (default: the shipped one)")
-    f.add_argument("--fc-profile", default="px4", choices=["px4", "pd"],
+    f.add_argument("--fc", default="px4", choices=["px4", "pd"],
                    help="which tuned gains: px4 for PX4 and its SITL, pd for the paper-like one")
+    add_deprecated(f, "--fc-profile", "--fc")
     f.add_argument("--log", type=Path, default=Path("logs"), help="flight log directory")
     f.add_argument("--vehicle", default="vehicle", help="vehicle name for the log")
     f.add_argument("--fault", default="none", help="fault label for the log's name")
-    f.add_argument("--time-scale", type=float, default=1.0,
-                   help="simulated seconds per wall second (the SITL's --speed); 1 for real")
+    f.add_argument("--speed", type=float, default=1.0,
+                   help="simulated seconds per wall second, the SITL's --speed (1: real time)")
+    add_deprecated(f, "--time-scale", "--speed")
     f.add_argument("--allow-uncorrected", action="store_true",
                    help="fly without correction if the model cannot be loaded")
     f.add_argument("--json", type=Path, help="write the flight's figures here (JSON)")
@@ -137,74 +175,86 @@ def build_parser() -> argparse.ArgumentParser:
                    help="obey hold, land and abort on {prefix}/v1/{vehicle}/cmd")
     _mqtt_arguments(f)
 
-    co = sub.add_parser("command", help="send a ground command (hold, land, abort) to a vehicle "
-                        "flying with --mqtt-commands, and print its answer")
+
+def _add_command(sub: Any) -> None:
+    co = _parser(sub, "command", help="send a ground command (hold, land, abort) to a vehicle "
+                 "flying with --mqtt-commands, and print its answer")
     co.add_argument("name", choices=["hold", "land", "abort"])
     co.add_argument("--mqtt", metavar="HOST[:PORT]", required=True, help="the broker")
     co.add_argument("--vehicle", required=True, help="the vehicle's name (its --vehicle)")
     co.add_argument("--wait", type=float, default=5.0, help="seconds to wait for the answer")
     _mqtt_arguments(co)
 
-    fl = sub.add_parser("fleet", help="N SITL+companion pairs on this machine flying a mission "
-                        "at once, in real time", description="Start N `sitl run --instance k` "
-                        "and N `companion fly` processes with their ports (MAVSDK udpin 14540+k), "
-                        "fly them at once and report each vehicle's figures, its companion's "
-                        "setpoint jitter and its SITL's pace.")
+
+def _add_fleet(sub: Any) -> None:
+    fl = _parser(sub, "fleet", help="N SITL+companion pairs on this machine flying a mission "
+                 "at once, in real time", description="Start N `sitl run --instance k` "
+                 "and N `companion fly` processes with their ports (MAVSDK udpin 14540+k), "
+                 "fly them at once and report each vehicle's figures, its companion's "
+                 "setpoint jitter and its SITL's pace.")
     fl.add_argument("--n", type=int, required=True, help="number of vehicles")
     fl.add_argument("--mission", type=Path, required=True, help="the mission every vehicle flies")
     fl.add_argument("--faults", type=Path, help="per-vehicle faults (vehicles: [{faults: [...]}]; "
-                    "cycled); default none")
-    fl.add_argument("--method", default="best", choices=["none", "paper", "rule", "best"])
-    fl.add_argument("--fc-profile", default="px4", choices=["px4", "pd"])
+                    "cycled; default: none)")
+    fl.add_argument("--method", default="best", choices=["none", "paper", "rule", "best"],
+                    help="what every companion flies (as `companion fly --method`)")
+    fl.add_argument("--fc", default="px4", choices=["px4", "pd"],
+                    help="the SITLs' controller and the companions' tuned gains")
+    add_deprecated(fl, "--fc-profile", "--fc")
     fl.add_argument("--first-instance", type=int, default=1, help="instance of vehicle 0 "
-                    "(default 1; 10 is skipped: its MAVSDK port is the GCS port 14550)")
-    fl.add_argument("--speed", type=float, default=1.0, help="SITL speed factor (default 1: "
-                    "real time)")
+                    "(10 is skipped: its MAVSDK port is the GCS port 14550)")
+    fl.add_argument("--speed", type=float, default=1.0, help="SITL speed factor (1: real time)")
     fl.add_argument("--out", type=Path, default=Path("out/fleet"), help="logs and figures")
     fl.add_argument("--mqtt", metavar="HOST[:PORT]", help="each companion publishes here under "
                     "its vehicle id")
     fl.add_argument("--mqtt-prefix", default="meta-tracking", help="topic prefix")
 
-    dm = sub.add_parser("demo", help="the main job: the bundled SITL under a fault (F1*: rotor "
-                        "3 at 70 %% thrust), the paper's mission flown uncorrected, with the "
-                        "paper's method, with the non-learned rule and with best")
-    dm.add_argument("--out", type=Path, default=Path("out/demo"))
+
+def _add_demo(sub: Any) -> None:
+    dm = _parser(sub, "demo", help="the main job: the bundled SITL under a fault (F1*: rotor "
+                 "3 at 70 %% thrust), the paper's mission flown uncorrected, with the "
+                 "paper's method, with the non-learned rule and with best")
+    dm.add_argument("--out", type=Path, default=Path("out/demo"), help="the table, figures and logs")
     dm.add_argument("--speed", type=float, default=3.0, help="SITL speed factor")
     # the defaults are the demo's own (companion/flight/demo.py), said here in the help
     dm.add_argument("--instance", type=int, help="SITL instance (PX4 SITL ports: "
-                    "MAVSDK on 14540+i; default 7, away from a real SITL's 0)")
+                    "MAVSDK on 14540+i; default: 7, away from a real SITL's 0)")
     dm.add_argument("--scenario", help="fault scenario: a short name from "
                     "params/scenarios/ (f1star, f2star-midflight, ...: a wrong one lists them) "
-                    "or a scenario file (default f1star)")
-    dm.add_argument("--methods", help="comma-separated methods to fly, in order (default "
+                    "or a scenario file (default: f1star)")
+    dm.add_argument("--methods", help="comma-separated methods to fly, in order (default: "
                     "none,paper,rule,best)")
 
-    rp = sub.add_parser("report", help="a summary and the paper's kind of figures from a flight log")
+
+def _add_report(sub: Any) -> None:
+    rp = _parser(sub, "report", help="a summary and the paper's kind of figures from a flight log")
     rp.add_argument("log", type=Path)
     rp.add_argument("--out", type=Path, help="PNG (default: next to the log)")
 
-    pc = sub.add_parser("px4-compare", help="the sim-to-real gap: the same missions, methods and "
-                        "faults flown on PX4 SIH and on our SITL, scored on each one's ground truth",
-                        formatter_class=argparse.ArgumentDefaultsHelpFormatter)
+
+def _add_px4_compare(sub: Any) -> None:
+    pc = _parser(sub, "px4-compare", help="the sim-to-real gap: the same missions, methods and "
+                 "faults flown on PX4 SIH and on our SITL, scored on each one's ground truth")
     pc.add_argument("--autopilots", default="px4-stock,px4-rtk,sitl",
                     help="px4-stock (PX4's GNSS), px4-rtk (RTK-grade GNSS), sitl (ours)")
     pc.add_argument("--conditions", default="all",
                     help="'all' or a |-separated list of condition names (docs/px4.md)")
-    pc.add_argument("--methods", default="none,paper,rule,best")
+    pc.add_argument("--methods", default="none,paper,rule,best", help="comma-separated methods")
     pc.add_argument("--runs", type=int, default=3, help="flights per cell (the median is shown)")
-    pc.add_argument("--mission", default="missions/paper-slalom.yaml")
+    pc.add_argument("--mission", default="missions/paper-slalom.yaml", help="the mission flown")
     pc.add_argument("--instance", type=int, default=0, help="PX4 and SITL instance (0..9)")
     pc.add_argument("--px4-sih", type=Path, help="the px4-sih script (default: $PX4_SIH, else "
                     "shared/px4-sih/px4-sih beside a parent folder)")
     pc.add_argument("--sitl-args", default="", help="more `sitl run` arguments, e.g. "
                     "'--estimate vision'")
-    pc.add_argument("--out", type=Path, default=Path("out/px4-compare.md"))
+    pc.add_argument("--out", type=Path, default=Path("out/px4-compare.md"), help="the table")
 
-    m = sub.add_parser("models", help="rebuild the shipped models (params/models.yaml)")
+
+def _add_models(sub: Any) -> None:
+    m = _parser(sub, "models", help="rebuild the shipped models (params/models.yaml)")
     m.add_argument("action", choices=["rebuild", "list"])
     m.add_argument("--only", help="comma-separated model names")
     m.add_argument("--work", type=Path, default=Path("out/datasets"), help="where datasets go")
-    return p
 
 
 def _dataset(args: argparse.Namespace) -> int:
@@ -346,7 +396,7 @@ def _tune(args: argparse.Namespace) -> int:
 def _check_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--airframe", default="hummingbird",
                    help="whose speed, acceleration and distance limits apply "
-                   "(params/mission-limits.yaml; default hummingbird, the SITL's vehicle)")
+                   "(params/mission-limits.yaml; hummingbird is the SITL's vehicle)")
     p.add_argument("--strict", action="store_true",
                    help="refuse .plan items that are otherwise skipped with a warning "
                    "(camera, gimbal, ROI, other DO_* commands)")
@@ -402,8 +452,8 @@ def _fly(args: argparse.Namespace) -> int:
     mission = checked.mission
     mqtt = _mqtt_config(args, commands=args.mqtt_commands) if args.mqtt else None
     cfg = FlightConfig(url=args.url, mission=mission, method=args.method, model=args.model,
-                       fc_profile=args.fc_profile, log_dir=args.log, vehicle=args.vehicle,
-                       fault=args.fault, time_scale=args.time_scale,
+                       fc_profile=args.fc, log_dir=args.log, vehicle=args.vehicle,
+                       fault=args.fault, time_scale=args.speed,
                        allow_uncorrected=args.allow_uncorrected, mqtt=mqtt,
                        airframe=args.airframe, corridor_m=args.corridor_m)
     if args.corridor_m is not None and not 0.1 <= args.corridor_m <= 100.0:
@@ -490,7 +540,7 @@ def _fleet(args: argparse.Namespace) -> int:
 
     cfg = FleetConfig(n=args.n, mission=args.mission,
                       faults=load_fleet_faults(args.faults) if args.faults else ((),),
-                      method=args.method, fc_profile=args.fc_profile,
+                      method=args.method, fc_profile=args.fc,
                       first_instance=args.first_instance, speed=args.speed, out=args.out,
                       mqtt=args.mqtt, mqtt_prefix=args.mqtt_prefix)
     results = fly_fleet(cfg, progress=lambda s: print(f"companion {s}", flush=True))

@@ -114,9 +114,9 @@ def _companion_cmd(cfg: FleetConfig, instance: int, vehicle: str, result: Path,
                    faults: Sequence[Fault]) -> list[str]:
     cmd = [sys.executable, "-m", "companion", "fly", str(cfg.mission),
            "--url", f"udpin://0.0.0.0:{MAVSDK_BASE + instance}", "--method", cfg.method,
-           "--fc-profile", cfg.fc_profile, "--vehicle", vehicle,
+           "--fc", cfg.fc_profile, "--vehicle", vehicle,
            "--fault", "+".join(f.kind for f in faults) or "none",
-           "--log", str(cfg.out / "logs"), "--json", str(result), "--time-scale", f"{cfg.speed:g}"]
+           "--log", str(cfg.out / "logs"), "--json", str(result), "--speed", f"{cfg.speed:g}"]
     if cfg.mqtt:
         cmd += ["--mqtt", cfg.mqtt, "--mqtt-prefix", cfg.mqtt_prefix]
     return cmd

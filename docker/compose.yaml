@@ -19,7 +19,7 @@ services:
     depends_on: [sitl, mosquitto]
     # udpout: the companion writes first and the SITL latches it as its partner (as PX4 does)
     command: ["fly", "missions/paper-slalom.yaml", "--url", "udpout://sitl:14580",
-              "--time-scale", "2", "--method", "best", "--mqtt", "mosquitto:1883",
+              "--speed", "2", "--method", "best", "--mqtt", "mosquitto:1883",
               "--vehicle", "compose", "--mqtt-user", "compose", "--mqtt-password-env",
               "MQTT_PASSWORD", "--fault", "F1star", "--log", "/tmp/logs"]
     environment:

@@ -12,6 +12,7 @@ import time
 from collections.abc import Sequence
 from pathlib import Path
 
+from sitl.argparsing import HelpFormatter, add_version
 from sitl.estimate import IDEAL, EstimateProfile, estimate_label, parse_estimate
 from sitl.faults import Fault, load_scenario, parse_fault_spec, scenario_estimate
 from sitl.mavlink.codec import MAV_PARAM_TYPE_INT32
@@ -48,22 +49,24 @@ def _param(text: str) -> tuple[str, float]:
 
 
 def build_parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(prog="sitl", description=__doc__)
+    p = argparse.ArgumentParser(prog="sitl", description=__doc__, formatter_class=HelpFormatter)
+    add_version(p)
     sub = p.add_subparsers(dest="command", required=True)
-    run = sub.add_parser("run", help="run an emulated PX4 autopilot until SIGINT or SIGTERM",
+    run = sub.add_parser("run", formatter_class=HelpFormatter,
+                         help="run an emulated PX4 autopilot until SIGINT or SIGTERM",
                          description="Run an emulated PX4 autopilot. Ports follow PX4 SITL: the "
                          "offboard link listens on 14580+i and sends to 127.0.0.1:14540+i "
                          "(MAVSDK: udpin://0.0.0.0:14540+i), the GCS link listens on 18570+i and "
                          "sends to 127.0.0.1:14550. Each link talks to one partner and keeps it "
                          "(docs/sitl.md).")
     run.add_argument("-i", "--instance", type=int, default=0, help="instance i: system id i+1, "
-                     "ports offset by i (default 0)")
+                     "ports offset by i")
     run.add_argument("--speed", type=float, default=1.0, help="simulated seconds per wall "
-                     "second (default 1; heartbeats stay at 1 Hz of wall-clock time)")
+                     "second (heartbeats stay at 1 Hz of wall-clock time)")
     run.add_argument("--fc", default="px4", help="flight-controller gain profile: px4, pd, or a "
-                     "YAML file (default px4)")
-    run.add_argument("--vehicle", default="hummingbird", help="hummingbird, x500, or a YAML "
-                     "file (default hummingbird)")
+                     "YAML file")
+    run.add_argument("--vehicle", default="hummingbird", help="the airframe: hummingbird, x500, or a "
+                     "YAML file")
     run.add_argument("--fault", action="append", default=[], metavar="SPEC",
                      help="a fault, repeatable: thrust_loss:rotor=3,efficiency=0.7[,onset_s=4,"
                      "ramp_s=2] | thrust_loss:paper_propeller=2,efficiency=0.7 | "
@@ -79,12 +82,12 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--tlog", type=Path, help="record every MAVLink packet in and out of one "
                      "link here (--tlog-link), as a ground station records its tlog")
     run.add_argument("--tlog-link", choices=TLOG_LINKS, default="gcs",
-                     help="the link --tlog records (default gcs: what QGroundControl or MAVProxy "
-                     "on the GCS link sees; offboard: the companion's link)")
+                     help="the link --tlog records (gcs: what QGroundControl or MAVProxy on "
+                     "the GCS link sees; offboard: the companion's link)")
     run.add_argument("--truth-log", type=Path, metavar="CSV",
                      help="write the ground truth beside the estimate here, per commander period "
                           "(as PX4 SIH's ULog holds vehicle_local_position_groundtruth)")
-    run.add_argument("--bind", default="0.0.0.0", help="address to listen on (default 0.0.0.0)")
+    run.add_argument("--bind", default="0.0.0.0", help="address to listen on")
     run.add_argument("--offboard-port", type=_port, help="offboard link local port (14580+i)")
     run.add_argument("--offboard-remote", type=_address, metavar="HOST:PORT",
                      help="offboard link destination (127.0.0.1:14540+i)")
@@ -95,26 +98,29 @@ def build_parser() -> argparse.ArgumentParser:
                      help="remote: send only to --offboard-remote, as PX4 started with -t (a "
                      "companion listening there: MAVSDK udpin://0.0.0.0:14540+i); first: latch "
                      "the first sender, as PX4's stock SITL (a companion that dials in, e.g. "
-                     "udpout://HOST:14580+i) (default remote)")
+                     "udpout://HOST:14580+i)")
     run.add_argument("--gcs-partner", choices=PARTNERS, default="first",
-                     help="the same for the GCS link (default first)")
+                     help="the same for the GCS link")
     run.add_argument("--signing-key", type=Path, metavar="FILE",
                      help="MAVLink 2 signing key file (PX4's 40 bytes: key + uint64 timestamp, "
                      "or 32 raw bytes, or 64 hex digits); if it exists signing is on, unsigned "
                      "input refused; SETUP_SIGNING writes it")
     run.add_argument("--link-delay-ms", type=float, default=0.0, metavar="D",
-                     help="emulated latency of the offboard link, ms (default 0)")
+                     help="emulated latency of the offboard link, ms")
     run.add_argument("--link-jitter-ms", type=float, default=0.0, metavar="J",
-                     help="the latency wanders within D +/- J ms, in order (default 0)")
+                     help="the latency wanders within D +/- J ms, in order")
     run.add_argument("--link-seed", type=int, help="seed of the jitter (default: the instance)")
     run.add_argument("--link-delay-in", action="store_true",
                      help="delay what arrives on the offboard link as well (the same D +/- J)")
     run.add_argument("--param", action="append", default=[], type=_param, metavar="NAME=VALUE",
                      help="set a MAVLink parameter at start-up, repeatable, as PX4's `param set` "
                      "in its startup script (e.g. COM_OF_LOSS_T=2); `sitl params` lists them")
-    run.add_argument("--log-level", default="INFO", choices=["DEBUG", "INFO", "WARNING", "ERROR"])
-    params = sub.add_parser("params", help="list the MAVLink parameters with defaults and units")
-    params.add_argument("--file", type=Path, help="another parameter table file")
+    run.add_argument("--log-level", default="INFO", choices=["DEBUG", "INFO", "WARNING", "ERROR"],
+                     help="what the SITL logs on stderr")
+    params = sub.add_parser("params", formatter_class=HelpFormatter,
+                            help="list the MAVLink parameters with defaults and units")
+    params.add_argument("--file", type=Path, help="another parameter table file (default: the "
+                        "shipped params/mavlink.yaml)")
     return p
 
 

@@ -16,14 +16,17 @@ import time
 
 from pymavlink import mavutil
 
+from sitl.argparsing import HelpFormatter
+
 
 def main(argv: list[str] | None = None) -> int:
-    p = argparse.ArgumentParser(prog="python -m sitl.health", description=__doc__)
-    p.add_argument("--host", default="127.0.0.1")
+    p = argparse.ArgumentParser(prog="python -m sitl.health", description=__doc__,
+                                formatter_class=HelpFormatter)
+    p.add_argument("--host", default="127.0.0.1", help="the SITL's address")
     p.add_argument("--port", type=int, default=18570, help="the SITL's GCS link port (18570+i)")
     p.add_argument("--listen", type=int, default=14550,
                    help="local port to write from and listen on (the GCS link's remote)")
-    p.add_argument("--timeout", type=float, default=3.0)
+    p.add_argument("--timeout", type=float, default=3.0, help="seconds to wait for its heartbeat")
     args = p.parse_args(argv)
     conn = mavutil.mavlink_connection(f"udpout:{args.host}:{args.port}", source_system=254,
                                       source_component=190, dialect="common")

@@ -176,7 +176,7 @@ def flight(sitl: SitlProcess, tmp: Path, method: str = "none", **kw: object) -> 
 def companion_fly(sitl: SitlProcess, tmp: Path, *args: str) -> subprocess.Popen[str]:
     return subprocess.Popen(
         [sys.executable, "-m", "companion", "fly", str(SLALOM), "--url", sitl.mavsdk_url,
-         "--time-scale", str(SPEED), "--log", str(tmp), *args],
+         "--speed", str(SPEED), "--log", str(tmp), *args],
         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
 
 

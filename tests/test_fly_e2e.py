@@ -141,7 +141,7 @@ def test_a_dead_flight_controller_is_detected_within_2_s() -> None:
     with sitl_process("--scenario", F1STAR, speed=SPEED, check_exit=False) as sitl:
         proc = subprocess.Popen(
             [sys.executable, "-m", "companion", "fly", str(ROOT / "missions" / "paper-slalom.yaml"),
-             "--url", sitl.mavsdk_url, "--time-scale", str(SPEED), "--log", "/tmp/companion-e2e"],
+             "--url", sitl.mavsdk_url, "--speed", str(SPEED), "--log", "/tmp/companion-e2e"],
             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
         assert proc.stdout is not None
         for line in proc.stdout:
@@ -256,7 +256,7 @@ def test_sigterm_mid_flight_commands_hold_and_exits() -> None:
     with sitl_process(speed=SPEED) as sitl:
         proc = subprocess.Popen(
             [sys.executable, "-m", "companion", "fly", str(ROOT / "missions" / "paper-slalom.yaml"),
-             "--url", sitl.mavsdk_url, "--method", "none", "--time-scale", str(SPEED),
+             "--url", sitl.mavsdk_url, "--method", "none", "--speed", str(SPEED),
              "--log", "/tmp/companion-e2e"], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
             text=True)
         assert proc.stdout is not None

@@ -422,7 +422,7 @@ def test_a_flight_obeys_a_valid_land_after_hostile_payloads(tmp_path: Path) -> N
     with mosquitto(tmp_path) as broker, sitl_process(speed=1.0, instance=50) as sitl:
         proc = subprocess.Popen(
             [sys.executable, "-m", "companion", "fly", str(ROOT / "missions" / "paper-slalom.yaml"),
-             "--url", sitl.mavsdk_url, "--method", "none", "--time-scale", "1",
+             "--url", sitl.mavsdk_url, "--method", "none", "--speed", "1",
              "--log", str(tmp_path / "logs"), "--vehicle", "uav50", "--mqtt",
              f"127.0.0.1:{broker.port}", "--mqtt-commands"],
             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)

@@ -151,8 +151,8 @@ def fly_once(ap: Autopilot, condition: Condition, method: str, mission: Path,
             if before:
                 gcs.set(before)
             cmd = [sys.executable, "-m", "companion", "fly", str(mission), "--url", ap.url,
-                   "--fc-profile", "px4", "--method", method, "--log", str(log_dir),
-                   "--time-scale", f"{ap.time_scale:g}", "--corridor-m", f"{CORRIDOR_M:g}"]
+                   "--fc", "px4", "--method", method, "--log", str(log_dir),
+                   "--speed", f"{ap.time_scale:g}", "--corridor-m", f"{CORRIDOR_M:g}"]
             proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
                                     text=True)
             assert proc.stdout is not None
