@@ -9,12 +9,16 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
-from companion.yamlfile import FileError
+from mtcommon.yamlio import FileError
 
 if TYPE_CHECKING:
     from companion.ground.mqtt import MqttConfig
 
 log = logging.getLogger("companion")
+
+
+MISSION_HELP = ("a mission: a shipped one's name (paper-slalom, figure-8, ...: a wrong one lists "
+                "them) or a file (YAML or QGroundControl .plan)")
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -24,7 +28,8 @@ def build_parser() -> argparse.ArgumentParser:
 
     d = sub.add_parser("dataset", help="fly training references under training faults (SITL batch)")
     d.add_argument("--faults", type=Path, required=True,
-                   help="a dataset spec: tasks (faults) and trajectories (params/datasets/*.yaml)")
+                   help="a dataset spec: tasks (faults) and trajectories: a shipped one's name "
+                   "(params/datasets/: paper-table1, broad, ...) or a file")
     d.add_argument("--out", type=Path, required=True, help="dataset directory to write")
     d.add_argument("--fc", help="override the spec's flight-controller profile (px4, pd)")
     d.add_argument("--vehicle", help="override the spec's vehicle")
@@ -98,11 +103,12 @@ def build_parser() -> argparse.ArgumentParser:
     mi_sub = mi.add_subparsers(dest="mission_command", required=True)
     mc = mi_sub.add_parser("check", help="validate a mission (YAML or QGroundControl .plan) "
                            "against the ground, the fence, its obstacles and the vehicle's limits")
-    mc.add_argument("file", type=Path)
+    mc.add_argument("file", type=Path, help=MISSION_HELP)
     _check_arguments(mc)
     mp = mi_sub.add_parser("plot", help="draw a mission's path, altitude and speed")
-    mp.add_argument("file", type=Path)
-    mp.add_argument("--out", type=Path, help="PNG to write (default: next to the mission)")
+    mp.add_argument("file", type=Path, help="a shipped mission's name or a mission file")
+    mp.add_argument("--out", type=Path, help="PNG to write (default: next to the mission; "
+                    "NAME.png here for a shipped mission given by name)")
     mi_sub.add_parser("schema", help="print the mission JSON Schema (for editor completion)")
 
     from companion.flight.supervisor import exit_code_table
@@ -112,7 +118,7 @@ def build_parser() -> argparse.ArgumentParser:
                        epilog="exit codes (code, kind, safe action commanded, meaning):\n"
                        + exit_code_table() + "\n\nEvery ending after arming is also published "
                        "on the ground link as an `ended` event with its kind and reason.")
-    f.add_argument("mission", type=Path, help="a mission (YAML or QGroundControl .plan)")
+    f.add_argument("mission", type=Path, help=MISSION_HELP)
     _check_arguments(f)
     f.add_argument("--url", default="udpin://0.0.0.0:14540", help="MAVSDK connection URL")
     f.add_argument("--method", default="best", choices=["none", "paper", "rule", "best"],
@@ -151,7 +157,8 @@ def build_parser() -> argparse.ArgumentParser:
                         "fly them at once and report each vehicle's figures, its companion's "
                         "setpoint jitter and its SITL's pace.")
     fl.add_argument("--n", type=int, required=True, help="number of vehicles")
-    fl.add_argument("--mission", type=Path, required=True, help="the mission every vehicle flies")
+    fl.add_argument("--mission", type=Path, required=True, help="the mission every vehicle "
+                    "flies: a shipped mission's name or a mission file")
     fl.add_argument("--faults", type=Path, help="per-vehicle faults (vehicles: [{faults: [...]}]; "
                     "cycled); default none")
     fl.add_argument("--method", default="best", choices=["none", "paper", "rule", "best"])
@@ -176,6 +183,8 @@ def build_parser() -> argparse.ArgumentParser:
     dm.add_argument("--scenario", help="fault scenario: a short name from "
                     "params/scenarios/ (f1star, f2star-midflight, ...: a wrong one lists them) "
                     "or a scenario file (default f1star)")
+    dm.add_argument("--mission", help="a shipped mission's name or a mission file (default "
+                    "paper-slalom)")
     dm.add_argument("--methods", help="comma-separated methods to fly, in order (default "
                     "none,paper,rule,best)")
 
@@ -192,7 +201,8 @@ def build_parser() -> argparse.ArgumentParser:
                     help="'all' or a |-separated list of condition names (docs/px4.md)")
     pc.add_argument("--methods", default="none,paper,rule,best")
     pc.add_argument("--runs", type=int, default=3, help="flights per cell (the median is shown)")
-    pc.add_argument("--mission", default="missions/paper-slalom.yaml")
+    pc.add_argument("--mission", default="paper-slalom",
+                    help="a shipped mission's name or a mission file")
     pc.add_argument("--instance", type=int, default=0, help="PX4 and SITL instance (0..9)")
     pc.add_argument("--px4-sih", type=Path, help="the px4-sih script (default: $PX4_SIH, else "
                     "shared/px4-sih/px4-sih beside a parent folder)")
@@ -209,8 +219,9 @@ def build_parser() -> argparse.ArgumentParser:
 
 def _dataset(args: argparse.Namespace) -> int:
     from companion.learning.dataset import generate, load_spec
+    from mtcommon.data import resolve
 
-    spec = load_spec(args.faults)
+    spec = load_spec(resolve("datasets", args.faults))
     ds = generate(spec, fc=args.fc, vehicle=args.vehicle, seed=args.seed)
     ds.save(args.out)
     print(f"companion: dataset {spec.name}: {len(spec.tasks)} tasks, {ds.n_flights} flights, "
@@ -352,6 +363,14 @@ def _check_arguments(p: argparse.ArgumentParser) -> None:
                    "(camera, gimbal, ROI, other DO_* commands)")
 
 
+def _mission_file(given: Path) -> Path:
+    """A mission argument: a shipped mission by name (missions/NAME.yaml, where the data locator
+    finds it) or a path; FileNotFoundError listing the shipped ones for a name that is neither."""
+    from mtcommon.data import resolve
+
+    return resolve("missions", given)
+
+
 def _mission(args: argparse.Namespace) -> int:
     import json
 
@@ -361,6 +380,8 @@ def _mission(args: argparse.Namespace) -> int:
     if args.mission_command == "schema":
         print(json.dumps(Mission.model_json_schema(), indent=2))
         return 0
+    given = args.file
+    args.file = _mission_file(given)
     if args.mission_command == "check":
         checked = load_checked(args.file, vehicle=args.airframe, strict=args.strict)
         mission, rep = checked.mission, checked.report
@@ -382,7 +403,8 @@ def _mission(args: argparse.Namespace) -> int:
     mission = import_plan(args.file).mission if args.file.suffix == ".plan" else load_mission(args.file)
     from companion.evaluation.plots import write_mission_figure
 
-    out = args.out or args.file.with_suffix(".png")
+    out = args.out or (args.file.with_suffix(".png") if args.file == given
+                       else Path(f"{args.file.stem}.png"))
     write_mission_figure(mission, out)
     print(f"companion: wrote {out}")
     return 0
@@ -396,7 +418,7 @@ def _fly(args: argparse.Namespace) -> int:
     from companion.missioncheck import load_checked
 
     # an invalid or dangerous mission is refused before anything connects
-    checked = load_checked(args.mission, vehicle=args.airframe, strict=args.strict)
+    checked = load_checked(_mission_file(args.mission), vehicle=args.airframe, strict=args.strict)
     for w in checked.report.warnings:
         print(f"companion: warning: {w}", file=sys.stderr)
     mission = checked.mission
@@ -488,7 +510,7 @@ def _fleet(args: argparse.Namespace) -> int:
 
     from companion.fleet import FleetConfig, check_fleet, fly_fleet, format_fleet, load_fleet_faults
 
-    cfg = FleetConfig(n=args.n, mission=args.mission,
+    cfg = FleetConfig(n=args.n, mission=_mission_file(args.mission),
                       faults=load_fleet_faults(args.faults) if args.faults else ((),),
                       method=args.method, fc_profile=args.fc_profile,
                       first_instance=args.first_instance, speed=args.speed, out=args.out,
@@ -507,7 +529,8 @@ def _demo(args: argparse.Namespace) -> int:
     from companion.flight.demo import demo
 
     given: dict[str, Any] = {k: v for k, v in (("instance", args.instance),
-                                                ("scenario", args.scenario)) if v is not None}
+                                                ("scenario", args.scenario),
+                                                ("mission_name", args.mission)) if v is not None}
     if args.methods is not None:
         given["methods"] = [m.strip() for m in args.methods.split(",") if m.strip()]
     demo(args.out, speed=args.speed, **given)
@@ -543,7 +566,7 @@ def _px4_compare(args: argparse.Namespace) -> int:
             raise ValueError(f"unknown {what} {unknown[0]!r}: one of {', '.join(known)}")
     if args.runs < 1:
         raise ValueError(f"--runs must be at least 1, got {args.runs}")
-    flights = compare(autopilots, conditions, methods, args.runs, Path(args.mission),
+    flights = compare(autopilots, conditions, methods, args.runs, _mission_file(Path(args.mission)),
                       args.instance, args.px4_sih or find_px4_sih(), shlex.split(args.sitl_args))
     text = (f"Mission {args.mission}, {args.runs} flight(s) per cell (medians); deviations in "
             "cm from the mission's path, on the ground truth and on the estimate the companion "

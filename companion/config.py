@@ -11,7 +11,8 @@ from typing import Literal
 
 from pydantic import BaseModel, ConfigDict, Field, PositiveFloat, PositiveInt, model_validator
 
-from companion.yamlfile import FileError, read_yaml, validated
+from mtcommon.data import params_dir
+from mtcommon.yamlio import FileError, read_yaml, validated
 
 
 class _Strict(BaseModel):
@@ -141,10 +142,6 @@ class _TunedFile(_Strict):
 
     provenance: dict[str, str | int | float | list[str]] = {}
     gains: dict[str, dict[str, Gains]]
-
-
-def params_dir() -> Path:
-    return Path(__file__).resolve().parents[1] / "params"
 
 
 def load_tracker_config(path: str | Path | None = None) -> TrackerConfig:

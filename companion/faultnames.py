@@ -10,8 +10,8 @@ import math
 from collections.abc import Sequence
 from pathlib import Path
 
+from mtcommon.data import resolve
 from sitl.faults import AttitudeBias, EstimateBias, Fault, ImuRotation, ThrustLoss, Wind
-from sitl.paths import resolve
 from sitl.vehicle import ROTOR_NAMES
 
 COMPASS = ("north", "north-east", "east", "south-east", "south", "south-west", "west",

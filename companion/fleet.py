@@ -28,9 +28,8 @@ from pathlib import Path
 from companion.flight.fly import FlightError
 from companion.flight.sitlproc import Pace, SitlProcess
 from companion.missioncheck import load_checked
-from companion.yamlfile import FileError
+from mtcommon.yamlio import FileError, ParamsError, load_located
 from sitl.faults import Fault, fault_spec, faults_from_located
-from sitl.yamlio import ParamsError, load_located
 
 GCS_PORT = 14550  # where every instance's ground-station link sends (PX4 SITL)
 MAVSDK_BASE = 14540

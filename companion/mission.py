@@ -15,7 +15,7 @@ import numpy as np
 from pydantic import BaseModel, ConfigDict, Discriminator, Field, Tag, model_validator
 
 from companion.trajectory import Trajectory, concatenate, hold, through
-from companion.yamlfile import FileError, locate, read_yaml, validated
+from mtcommon.yamlio import FileError, locate, read_yaml, validated
 
 Vec3 = tuple[float, float, float]
 

@@ -16,11 +16,11 @@ from pathlib import Path
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field
 
-from companion.config import params_dir
 from companion.mission import Hold, Mission, Waypoint, load_located
 from companion.plan import import_plan
 from companion.trajectory import Trajectory
-from companion.yamlfile import FileError, read_yaml, validated
+from mtcommon.data import params_dir
+from mtcommon.yamlio import FileError, read_yaml, validated
 
 Locator = Callable[[Sequence[str | int]], str]
 SAMPLES_PER_SEGMENT = 400  # the peaks of a quintic are smooth: 400 samples find them to 1e-5

@@ -24,8 +24,7 @@ from pydantic import ValidationError
 
 from companion.bounded import BoundError, read_json
 from companion.mission import Mission
-from companion.yamlfile import FileError, first_error
-from sitl.yamlio import MAX_BYTES, MAX_DEPTH
+from mtcommon.yamlio import MAX_BYTES, MAX_DEPTH, FileError, first_error
 
 NAV_WAYPOINT, NAV_RETURN_TO_LAUNCH, NAV_LAND, NAV_TAKEOFF = 16, 20, 21, 22
 NAV_LOITER_TIME = 19

@@ -6,7 +6,8 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from companion.mission import Mission, load_mission
-from companion.yamlfile import FileError, locate, read_yaml
+from mtcommon.data import data_path, params_dir
+from mtcommon.yamlio import FileError, locate, read_yaml
 from sitl.faults import Fault, fault_from_mapping
 
 
@@ -20,12 +21,8 @@ class Scenario:
     correct_z: bool = True
 
 
-def repo_root() -> Path:
-    return Path(__file__).resolve().parents[1]
-
-
 def load_scenarios(path: str | Path | None = None, names: list[str] | None = None) -> list[Scenario]:
-    p = Path(path) if path is not None else repo_root() / "params" / "eval" / "scenarios.yaml"
+    p = Path(path) if path is not None else params_dir() / "eval" / "scenarios.yaml"
     data, root = read_yaml(p)
     entries = data.get("scenarios") if isinstance(data, dict) else None
     if not isinstance(entries, list) or not entries:
@@ -35,9 +32,8 @@ def load_scenarios(path: str | Path | None = None, names: list[str] | None = Non
         where: list[str | int] = ["scenarios", i]
         if not isinstance(e, dict) or not {"name", "mission", "faults"} <= e.keys():
             raise FileError(f"{locate(p, root, where)}: needs name, mission and faults")
-        mission_path = Path(e["mission"])
-        mission = load_mission(mission_path if mission_path.is_absolute()
-                               else repo_root() / mission_path)
+        # `missions/NAME.yaml` (where the locator finds the shipped missions), or any path
+        mission = load_mission(data_path(e["mission"]))
         faults = tuple(fault_from_mapping(f, locate(p, root, [*where, "faults", j]))
                        for j, f in enumerate(e["faults"] or []))
         out.append(Scenario(str(e["name"]), str(e.get("description", "")), mission, faults,

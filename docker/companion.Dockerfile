@@ -7,9 +7,9 @@ COPY docker/requirements.txt /app/docker/requirements.txt
 RUN pip install --no-cache-dir --no-index --find-links /wheels -r /app/docker/requirements.txt \
     && rm -rf /wheels
 COPY companion /app/companion
-# The flight path still imports sitl's YAML reader, fault names and parameter paths
-# (sitl.yamlio, sitl.faults, sitl.layout, sitl.paths: numpy and PyYAML only); issue 15's shared
-# package and layer contracts take this out.
+# The shared YAML reader and data locator (mtcommon); the flight path still imports sitl's fault
+# names and layout (sitl.faults, sitl.layout: numpy and PyYAML only).
+COPY mtcommon /app/mtcommon
 COPY sitl /app/sitl
 COPY params /app/params
 COPY missions /app/missions

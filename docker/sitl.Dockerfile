@@ -6,6 +6,7 @@ COPY docker/wheels /wheels
 COPY docker/requirements.txt /app/docker/requirements.txt
 RUN pip install --no-cache-dir --no-index --find-links /wheels -r /app/docker/requirements.txt \
     && rm -rf /wheels
+COPY mtcommon /app/mtcommon
 COPY sitl /app/sitl
 COPY params /app/params
 ENV PYTHONPATH=/app NUMBA_CACHE_DIR=/tmp/numba

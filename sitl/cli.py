@@ -12,13 +12,13 @@ import time
 from collections.abc import Sequence
 from pathlib import Path
 
+from mtcommon.yamlio import ParamsError
 from sitl.estimate import IDEAL, EstimateProfile, estimate_label, parse_estimate
 from sitl.faults import Fault, load_scenario, parse_fault_spec, scenario_estimate
 from sitl.mavlink.codec import MAV_PARAM_TYPE_INT32
 from sitl.mavlink.link import PARTNERS, Address
 from sitl.mavlink.params import load_param_table
 from sitl.mavlink.server import TLOG_LINKS, PortInUseError, ServerOptions, SitlServer
-from sitl.yamlio import ParamsError
 
 log = logging.getLogger("sitl")
 

@@ -7,8 +7,8 @@ from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
 
-from sitl.paths import params_dir
-from sitl.yamlio import Located, ParamsError, load_located
+from mtcommon.data import params_dir
+from mtcommon.yamlio import Located, ParamsError, load_located
 
 
 @dataclass(frozen=True)

@@ -16,9 +16,9 @@ from pathlib import Path
 import numpy as np
 import numpy.typing as npt
 
+from mtcommon.data import params_dir, resolve
+from mtcommon.yamlio import ParamsError, load_located, quantities
 from sitl import layout as L
-from sitl.paths import params_dir, resolve
-from sitl.yamlio import ParamsError, load_located, quantities
 
 Array = npt.NDArray[np.float64]
 

@@ -20,9 +20,9 @@ from typing import Any, ClassVar
 import numpy as np
 import numpy.typing as npt
 
+from mtcommon.data import resolve
+from mtcommon.yamlio import Located, ParamsError, load_located
 from sitl import layout as L
-from sitl.paths import resolve
-from sitl.yamlio import Located, ParamsError, load_located
 
 # The paper's "+"-frame propellers (Kumar et al. numbering: 1 front, then counter-clockwise seen
 # from above: 2 left, 3 back, 4 right; 1 and 3 spin one way, 2 and 4 the other), turned 45 degrees

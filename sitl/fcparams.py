@@ -6,8 +6,8 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import NamedTuple
 
-from sitl.paths import resolve
-from sitl.yamlio import ParamsError, load_located, quantities
+from mtcommon.data import resolve
+from mtcommon.yamlio import ParamsError, load_located, quantities
 
 
 class FCGains(NamedTuple):

@@ -10,8 +10,8 @@ from typing import NamedTuple
 import numpy as np
 import numpy.typing as npt
 
-from sitl.paths import resolve
-from sitl.yamlio import ParamsError, load_located, quantities
+from mtcommon.data import resolve
+from mtcommon.yamlio import ParamsError, load_located, quantities
 
 GRAVITY = 9.80665  # m/s^2, standard gravity (PX4 CONSTANTS_ONE_G)
 

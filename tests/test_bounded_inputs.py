@@ -19,8 +19,7 @@ from companion.bounded import BoundError, check_zip, json_depth, loads
 from companion.flight.fly import FlightConfig, FlightError, prepare
 from companion.learning.model import MAX_STEPS, ModelError, load_model
 from companion.mission import load_mission
-from companion.yamlfile import FileError, read_yaml
-from sitl.yamlio import MAX_BYTES, ParamsError, load_located
+from mtcommon.yamlio import MAX_BYTES, FileError, ParamsError, load_located, read_yaml
 
 ROOT = Path(__file__).resolve().parents[1]
 SHIPPED = ROOT / "params" / "models" / "paper-table1-px4"

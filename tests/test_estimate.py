@@ -9,6 +9,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from mtcommon.yamlio import ParamsError
 from sitl.batch import Setpoints, fly, make_engine
 from sitl.estimate import (
     GROUPS,
@@ -20,7 +21,6 @@ from sitl.estimate import (
     shipped_estimates,
 )
 from sitl.faults import EstimateBias, ImuRotation, ThrustLoss
-from sitl.yamlio import ParamsError
 
 HOVER = Setpoints(position=[0.0, 0.0, -1.0], velocity=[0.0, 0.0, 0.0])
 

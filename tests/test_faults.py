@@ -7,6 +7,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from mtcommon.data import params_dir
+from mtcommon.yamlio import ParamsError
 from sitl import layout as L
 from sitl.engine import Engine
 from sitl.faults import (
@@ -23,9 +25,7 @@ from sitl.faults import (
     parse_fault_spec,
 )
 from sitl.fcparams import FCProfile
-from sitl.paths import params_dir
 from sitl.vehicle import Vehicle
-from sitl.yamlio import ParamsError
 
 EXAMPLES: dict[str, Fault] = {
     "thrust_loss": ThrustLoss(rotor=2, efficiency=0.6, onset_s=1.0, ramp_s=2.0),

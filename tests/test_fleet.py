@@ -11,7 +11,7 @@ from pathlib import Path
 import pytest
 
 from companion.fleet import instances, load_fleet_faults
-from companion.yamlfile import FileError
+from mtcommon.yamlio import FileError
 from tests.broker import listening, mosquitto
 
 pytestmark = pytest.mark.mavlink

@@ -14,7 +14,7 @@ from companion.mission import Hold, Waypoint
 from companion.missioncheck import load_checked
 from companion.plan import import_plan
 from companion.trajectory import peak_speed, through
-from companion.yamlfile import FileError
+from mtcommon.yamlio import FileError
 
 DATA = Path(__file__).resolve().parent / "data"
 BAD, PLANS = DATA / "bad", DATA / "plans"

@@ -6,10 +6,10 @@ from pathlib import Path
 
 import pytest
 
+from mtcommon.data import params_dir
+from mtcommon.yamlio import ParamsError
 from sitl.fcparams import load_fc
-from sitl.paths import params_dir
 from sitl.vehicle import load_vehicle
-from sitl.yamlio import ParamsError
 
 
 @pytest.mark.parametrize("name", ["hummingbird", "x500"])

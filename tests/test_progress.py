@@ -14,9 +14,9 @@ from companion.config import load_tracker_config, load_tuned_gains
 from companion.evaluation.runs import Flight, RowSpec, fly_rows
 from companion.evaluation.variants import Models, load_variants, variant_method
 from companion.mission import Mission, load_mission
-from companion.scenarios import repo_root
 from companion.tracker import Tracker
 from companion.trajectory import Trajectory
+from mtcommon.data import missions_dir
 from sitl.faults import fault_from_mapping
 
 Array = np.ndarray
@@ -164,7 +164,7 @@ def test_the_trackers_d_is_the_global_closest_point_where_unambiguous(fc: str) -
 def test_on_the_shipped_square_d_is_the_global_closest_point() -> None:
     """missions/square.yaml (0.5 s holds at the corners) under the rule, with and without F1*,
     on both FC profiles: the issue's case (the rule saturated at 1 m there)."""
-    square = load_mission(repo_root() / "missions" / "square.yaml")
+    square = load_mission(missions_dir() / "square.yaml")
     for fc in ("pd", "px4"):
         for traj, q, d in _fly([square, square], fc, seed=3):
             miss, j = disagreement(traj, q, d)

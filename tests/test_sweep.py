@@ -20,7 +20,7 @@ from companion.sweep.run import SweepError, columns, sweep
 from companion.sweep.summary import paired, summarize
 from companion.sweep.table import read_rows, write_rows
 from companion.sweep.work import TIMING_COLUMNS
-from companion.yamlfile import FileError
+from mtcommon.yamlio import FileError
 
 REPO = Path(__file__).resolve().parents[1]
 GRID = """\

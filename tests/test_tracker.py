@@ -13,10 +13,10 @@ from hypothesis import strategies as st
 
 from companion.config import Gains, Method, Monitor, TrackerConfig, load_tracker_config
 from companion.learning.model import load_model
-from companion.scenarios import repo_root
 from companion.tracker import Command, Now, Tracker, relearn
 from companion.tracker.laws import clamp_norm, lookahead_step, pid
 from companion.trajectory import through
+from mtcommon.data import params_dir
 
 DT = 0.05
 # a straight line at a constant 1 m/s along north, 1 m up: p_d(t) = [t, 0, -1]
@@ -119,7 +119,7 @@ def test_no_correction_on_z_when_told() -> None:
 
 
 def model() -> object:
-    return load_model(repo_root() / "params" / "models" / "paper-table1-pd")
+    return load_model(params_dir() / "models" / "paper-table1-pd")
 
 
 def fly_line(tr: Tracker, steps: int, side: float = 0.03, start: int = 0) -> list[Command]:

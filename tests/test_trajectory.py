@@ -9,7 +9,7 @@ import pytest
 
 from companion.mission import load_mission
 from companion.trajectory import concatenate, hold, quintic, through
-from companion.yamlfile import FileError
+from mtcommon.yamlio import FileError
 
 MISSIONS = Path(__file__).resolve().parents[1] / "missions"
 

@@ -21,8 +21,8 @@ from companion.evaluation.metrics import path_deviation
 from companion.evaluation.runs import Flight, fly_variants
 from companion.evaluation.variants import Models, Variant, load_variants, variant_method
 from companion.learning.training_sets import TrajectorySet
-from companion.scenarios import repo_root
-from companion.yamlfile import locate, read_yaml, validated
+from mtcommon.data import data_path, params_dir
+from mtcommon.yamlio import locate, read_yaml, validated
 from sitl.estimate import parse_estimate
 from sitl.faults import fault_from_mapping
 
@@ -64,10 +64,10 @@ class TuningSet:
 
 
 def load_tuning_set(path: str | Path | None = None) -> TuningSet:
-    p = Path(path) if path is not None else repo_root() / "params" / "eval" / "tuning.yaml"
+    p = Path(path) if path is not None else params_dir() / "eval" / "tuning.yaml"
     data, root = read_yaml(p)
     f = validated(_File, data, p, root, "expected the tuning set (trajectories, faults, grid)")
-    trajectories = TrajectorySet(repo_root() / f.trajectories)
+    trajectories = TrajectorySet(data_path(f.trajectories))
     rng = np.random.default_rng(f.seed)
     flights = []
     for i, entry in enumerate(f.faults):

@@ -13,10 +13,10 @@ from companion.config import Gains, Method, TrackerConfig, load_tuned_gains, met
 from companion.evaluation.oracle import OraclePredictor
 from companion.learning.model import Model, load_model
 from companion.learning.network import Network
-from companion.scenarios import repo_root
 from companion.tracker import Tracker
 from companion.trajectory import Trajectory
-from companion.yamlfile import FileError, read_yaml, validated
+from mtcommon.data import params_dir
+from mtcommon.yamlio import FileError, read_yaml, validated
 from sitl.engine import Engine
 
 
@@ -51,7 +51,7 @@ class Variant:
 
 
 def load_variants(path: str | Path | None = None) -> dict[str, Variant]:
-    p = Path(path) if path is not None else repo_root() / "params" / "eval" / "variants.yaml"
+    p = Path(path) if path is not None else params_dir() / "eval" / "variants.yaml"
     data, root = read_yaml(p)
     f = validated(_File, data, p, root, "expected `variants:` mapping names to variants")
     out = {}
@@ -68,7 +68,7 @@ def load_variants(path: str | Path | None = None) -> dict[str, Variant]:
 class Models:
     """Loaded model artifacts, each read once per process."""
 
-    directory: Path = field(default_factory=lambda: repo_root() / "params" / "models")
+    directory: Path = field(default_factory=lambda: params_dir() / "models")
     _cache: dict[str, Model] = field(default_factory=dict)
 
     def get(self, name: str) -> Model:

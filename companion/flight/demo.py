@@ -22,11 +22,12 @@ from companion.flight.fly import FlightConfig, FlightResult, fly
 from companion.flight.report import LEGEND, write_comparison, write_report
 from companion.flight.sitlproc import SitlProcess
 from companion.mission import load_mission
+from mtcommon.data import resolve
 from sitl.faults import load_scenario
 
-ROOT = Path(__file__).resolve().parents[2]
 INSTANCE = 7  # away from the default 0, so that a real SITL on 14540 is not disturbed
 SCENARIO = "f1star"
+MISSION = "paper-slalom"  # a shipped mission (missions/), found by the data locator
 METHODS = ("none", "paper", "rule", "best")
 
 
@@ -40,9 +41,11 @@ def check_instance(instance: int) -> None:
 
 
 def demo(out: Path, speed: float = 3.0, *, instance: int = INSTANCE,
-         scenario: str | Path = SCENARIO, methods: Sequence[str] = METHODS) -> list[FlightResult]:
-    """Fly the paper's slalom once per method on SITL `instance` under `scenario` (a short name
-    from params/scenarios/ or a file); the table and the figures into `out`."""
+         scenario: str | Path = SCENARIO, methods: Sequence[str] = METHODS,
+         mission_name: str | Path = MISSION) -> list[FlightResult]:
+    """Fly the paper's slalom (or `mission_name`: a shipped mission's name or a mission file)
+    once per method on SITL `instance` under `scenario` (a short name from params/scenarios/ or
+    a file); the table and the figures into `out`."""
     check_instance(instance)
     unknown = [m for m in methods if m not in FLIGHT_METHODS]
     if unknown or not methods:
@@ -52,7 +55,7 @@ def demo(out: Path, speed: float = 3.0, *, instance: int = INSTANCE,
     faults = load_scenario(scenario_file)
     onset = first_onset_s(faults)
     words = describe_all(faults) + (" after the SITL started" if onset else "")
-    mission = load_mission(ROOT / "missions" / "paper-slalom.yaml")
+    mission = load_mission(resolve("missions", mission_name))
     label = scenario_file.stem
     # the onset is on the SITL's clock (simulated s since it started), which the log places
     # against the mission's through the autopilot's time stamps (autopilot_t0_s)

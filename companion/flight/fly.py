@@ -56,6 +56,7 @@ from companion.mission import Mission
 from companion.missioncheck import DEFAULT_VEHICLE, check_mission, load_limits
 from companion.tracker import Command, Relearned, Tracker
 from companion.trajectory import through
+from mtcommon.data import params_dir
 
 Array = npt.NDArray[np.float64]
 T = TypeVar("T")
@@ -118,7 +119,7 @@ class FlightResult:
 
 def default_model(method: str, fc_profile: str) -> Path:
     name = {"paper": f"paper-table1-{fc_profile}", "best": f"broad-state-{fc_profile}"}[method]
-    return Path(__file__).resolve().parents[2] / "params" / "models" / name
+    return params_dir() / "models" / name
 
 
 def prepare(cfg: FlightConfig) -> tuple[Tracker, str]:

@@ -30,8 +30,8 @@ from typing import Any
 from pydantic import BaseModel, ConfigDict, Field
 
 from companion.bounded import BoundError, loads
-from companion.scenarios import repo_root
-from companion.yamlfile import FileError, read_yaml, validated
+from mtcommon.data import params_dir
+from mtcommon.yamlio import FileError, read_yaml, validated
 
 COMMANDS = ("hold", "land", "abort")
 MIN_KEY_BYTES = 16
@@ -65,7 +65,7 @@ class CommandPolicy:
 
 
 def load_policy(path: Path | None = None) -> CommandPolicy:
-    p = path or repo_root() / "params" / "ground.yaml"
+    p = path or params_dir() / "ground.yaml"
     data, root = read_yaml(p)
     c = validated(_PolicyFile, data, p, root, "expected a mapping with `commands:`").commands
     return CommandPolicy(c.max_age_s, c.clock_skew_s, c.max_payload_bytes, c.max_depth)

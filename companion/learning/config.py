@@ -7,7 +7,8 @@ from pathlib import Path
 from typing import Any
 
 from companion.learning.network import ACTIVATIONS
-from sitl.yamlio import ParamsError, load_located
+from mtcommon.data import params_dir
+from mtcommon.yamlio import ParamsError, load_located
 
 
 @dataclass(frozen=True)
@@ -43,7 +44,7 @@ def _init(doc: Any, d: dict[str, Any]) -> str:
 
 
 def default_path() -> Path:
-    return Path(__file__).resolve().parents[2] / "params" / "learning.yaml"
+    return params_dir() / "learning.yaml"
 
 
 def load_learning_config(path: str | Path | None = None) -> LearningConfig:

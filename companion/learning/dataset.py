@@ -26,10 +26,11 @@ from companion.bounded import BoundError, check_zip, read_json
 from companion.learning.features import FeatureSet, flight_samples
 from companion.learning.tasks import Task, listed_tasks, random_tasks
 from companion.learning.training_sets import FlightPlan, TrajectorySet
+from mtcommon.data import data_path
+from mtcommon.yamlio import ParamsError, load_located
 from sitl.batch import Setpoints, fly, make_engine
 from sitl.engine import Engine
 from sitl.estimate import parse_estimate
-from sitl.yamlio import ParamsError, load_located
 
 Array = npt.NDArray[np.float64]
 FORMAT = "meta-tracking-dataset"
@@ -69,9 +70,10 @@ def load_spec(path: str | Path, root: Path | None = None) -> DatasetSpec:
     d = doc.mapping("name", "vehicle", "fc", "setpoint_rate_hz", "trajectories")
     if ("tasks" in d) == ("random_tasks" in d):
         raise ParamsError(f"{doc.path}: give exactly one of tasks (a list) or random_tasks")
-    base = root or Path(path).resolve().parents[2]  # params/datasets/x.yaml -> repository
+    # `missions/training/x.yaml` where the locator finds the shipped missions (or under `root`)
     traj_path = Path(d["trajectories"])
-    traj = TrajectorySet(traj_path if traj_path.is_absolute() else base / traj_path)
+    traj = TrajectorySet(root / traj_path if root is not None and not traj_path.is_absolute()
+                         else data_path(traj_path))
     tasks = listed_tasks(doc) if "tasks" in d else random_tasks(doc)
     estimates = d.get("estimates", ["ideal"])
     if not isinstance(estimates, list) or not estimates:

@@ -7,8 +7,8 @@ import time
 from dataclasses import dataclass
 from pathlib import Path
 
-from companion.scenarios import repo_root
-from companion.yamlfile import FileError, locate, read_yaml
+from mtcommon.data import data_path, params_dir
+from mtcommon.yamlio import FileError, locate, read_yaml
 
 log = logging.getLogger(__name__)
 
@@ -23,11 +23,11 @@ class ShippedModel:
 
     @property
     def directory(self) -> Path:
-        return repo_root() / "params" / "models" / self.name
+        return params_dir() / "models" / self.name
 
 
 def shipped_models(path: Path | None = None) -> list[ShippedModel]:
-    p = path or repo_root() / "params" / "models.yaml"
+    p = path or params_dir() / "models.yaml"
     data, root = read_yaml(p)
     entries = data.get("models") if isinstance(data, dict) else None
     if not isinstance(entries, list):
@@ -37,7 +37,7 @@ def shipped_models(path: Path | None = None) -> list[ShippedModel]:
         if not isinstance(e, dict) or not {"name", "dataset", "fc", "features", "mode"} <= e.keys():
             raise FileError(f"{locate(p, root, ['models', i])}: needs name, dataset, fc, "
                             "features and mode")
-        out.append(ShippedModel(str(e["name"]), repo_root() / str(e["dataset"]), str(e["fc"]),
+        out.append(ShippedModel(str(e["name"]), data_path(str(e["dataset"])), str(e["fc"]),
                                 str(e["features"]), str(e["mode"])))
     return out
 

@@ -9,8 +9,8 @@ from typing import Any
 
 import numpy as np
 
+from mtcommon.yamlio import Located, ParamsError
 from sitl.faults import AttitudeBias, Fault, ThrustLoss, Wind, fault_from_mapping
-from sitl.yamlio import Located, ParamsError
 
 FAMILIES = ("nominal", "thrust_loss", "attitude_bias", "thrust_and_bias", "wind")
 

@@ -13,7 +13,7 @@ import numpy as np
 import numpy.typing as npt
 
 from companion.trajectory import Trajectory, through
-from sitl.yamlio import Located, ParamsError, load_located
+from mtcommon.yamlio import Located, ParamsError, load_located
 
 Array = npt.NDArray[np.float64]
 

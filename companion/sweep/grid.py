@@ -37,11 +37,10 @@ from companion.evaluation.holdout import SAME_FAULT_TOLERANCE, trained_on
 from companion.evaluation.runs import perturbed_starts
 from companion.evaluation.variants import load_variants
 from companion.mission import Mission, load_mission
-from companion.scenarios import repo_root
-from companion.yamlfile import FileError, locate, read_yaml, validated
+from mtcommon.data import data_path
+from mtcommon.yamlio import FileError, ParamsError, locate, read_yaml, validated
 from sitl.estimate import check_delay, parse_estimate
 from sitl.faults import Fault, fault_from_mapping, fault_spec
-from sitl.yamlio import ParamsError
 
 Array = npt.NDArray[np.float64]
 Scalar = float | int | str
@@ -175,8 +174,8 @@ def _check_ranges(g: _Grid, path: Path, root: Any) -> None:
 def _mission(text: str, path: Path, root: Any, where: list[str | int]) -> tuple[str, Mission]:
     p = Path(text)
     if not p.is_absolute():
-        # relative to the grid file, else to the repository (missions/ ships with it)
-        p = path.parent / p if (path.parent / p).exists() else repo_root() / p
+        # relative to the grid file, else `missions/NAME.yaml` where the locator finds it
+        p = path.parent / p if (path.parent / p).exists() else data_path(p)
     if not p.exists():
         raise FileError(f"{locate(path, root, where)}: no mission file {text!r}")
     return p.stem, load_mission(p)

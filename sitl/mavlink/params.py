@@ -7,9 +7,9 @@ from collections.abc import Callable, Iterator
 from dataclasses import dataclass
 from pathlib import Path
 
+from mtcommon.data import params_dir
+from mtcommon.yamlio import ParamsError, load_located
 from sitl.mavlink.codec import MAV_PARAM_TYPE_INT32, MAV_PARAM_TYPE_REAL32
-from sitl.paths import params_dir
-from sitl.yamlio import ParamsError, load_located
 
 
 @dataclass(frozen=True)

@@ -1,29 +1,47 @@
-"""YAML loading with errors that name the file, the line and the key, within stated bounds.
+"""YAML loading with errors that name the file, the line and the key, within stated bounds: the
+one reader both the companion and the SITL use.
 
 Every YAML file either side reads comes through `load_bounded`: at most MAX_BYTES read (a
 larger file is refused by its size, before it is parsed), UTF-8 or an error naming the byte,
 nesting at most MAX_DEPTH deep, at most MAX_ALIASES aliases and MAX_NODES nodes once every
 alias is expanded (an alias bomb is refused from its composed graph, never expanded; a recursive
 alias is refused too), and every error, of whatever kind, naming the file.
+
+Two ways to look at a document: `load_located` (a `Located`: the data and the line of every key
+path, for hand-written checks) and `read_yaml` + `validated` (the node tree, for pydantic
+models). Either way an error is a `FileError` (`ParamsError` is the same class, the name the
+SITL's parameter readers use), a ValueError whose message starts with `file:line: key`.
 """
 
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any, TypeVar
 
 import yaml
+
+if TYPE_CHECKING:  # pydantic is loaded by `validated` alone: the SITL's readers do not need it
+    from pydantic import BaseModel, ValidationError
 
 MAX_BYTES = 2 * 1024 * 1024  # the largest shipped YAML file is 6 kB (params/mavlink.yaml)
 MAX_DEPTH = 32  # nesting levels, the leaves counted, aliases expanded; shipped: 8 at most
 MAX_ALIASES = 256  # alias nodes in one document; shipped files have none
 MAX_NODES = 200_000  # nodes once every alias is expanded
 
-class ParamsError(ValueError):
-    """A parameter, scenario or fault description is wrong; the message says where."""
+M = TypeVar("M", bound="BaseModel")
+
+
+class FileError(ValueError):
+    """A file either side reads is wrong (a mission, a parameter, scenario or fault
+    description, a grid...); the message starts with `file:line: key`."""
+
+
+# One error type: the SITL's parameter readers say ParamsError, the companion's FileError; an
+# `except` of either catches both.
+ParamsError = FileError
 
 
 @dataclass(frozen=True)
@@ -77,7 +95,7 @@ def load_located(path: str | Path) -> Located:
     return Located(p, data, lines)
 
 
-def load_bounded(path: Path, error: type[ValueError]) -> tuple[Any, yaml.Node | None]:
+def load_bounded(path: Path, error: type[ValueError] = FileError) -> tuple[Any, yaml.Node | None]:
     """The document and its node tree (one parse), or `error("FILE[:LINE]: why")`."""
     try:
         with path.open("rb") as f:
@@ -212,3 +230,58 @@ def quantities(doc: Located, expected_units: Mapping[str, str]) -> dict[str, flo
     if unknown:
         raise ParamsError(f"{doc.where(unknown[0])}: unknown key {unknown[0]!r}")
     return out
+
+
+def read_yaml(path: str | Path) -> tuple[Any, yaml.Node | None]:
+    """The parsed document and its node tree (for line lookups), read within the bounds above
+    (size, nesting, aliases); every error names the file, and the line if known."""
+    return load_bounded(Path(path), FileError)
+
+
+def line_of(root: yaml.Node | None, keys: Sequence[str | int]) -> int | None:
+    """1-based line of the deepest node on the key path that exists."""
+    node, line = root, None if root is None else root.start_mark.line + 1
+    for key in keys:
+        child = None
+        if isinstance(node, yaml.MappingNode):
+            for k, v in node.value:
+                if k.value == key:
+                    child, line = v, k.start_mark.line + 1
+                    break
+        elif isinstance(node, yaml.SequenceNode) and isinstance(key, int) and key < len(node.value):
+            child = node.value[key]
+            line = child.start_mark.line + 1
+        if child is None:
+            break
+        node = child
+    return line
+
+
+def locate(path: str | Path, root: yaml.Node | None, keys: Sequence[str | int]) -> str:
+    line = line_of(root, keys)
+    dotted = ".".join(str(k) for k in keys) or "<document>"
+    return f"{path}:{line if line is not None else '?'}: {dotted}"
+
+
+def first_error(exc: ValidationError) -> tuple[list[str | int], str]:
+    """The first of pydantic's errors as (key path, message): its message only, never the
+    library's full text with its errors.pydantic.dev links."""
+    errors = exc.errors()
+    err = errors[0]
+    loc = [k for k in err["loc"] if k not in ("waypoint", "hold")]  # union tags
+    more = f" (and {len(errors) - 1} more)" if len(errors) > 1 else ""
+    return loc, str(err["msg"]).removeprefix("Value error, ") + more
+
+
+def validated(cls: type[M], data: Any, path: str | Path, root: yaml.Node | None,
+              what: str) -> M:
+    """`data` checked against the pydantic model `cls`; the first error names file, line, key."""
+    from pydantic import ValidationError  # noqa: PLC0415 (see the import above)
+
+    if not isinstance(data, dict):
+        raise FileError(f"{path}:1: {what}")
+    try:
+        return cls.model_validate(data)
+    except ValidationError as exc:
+        loc, msg = first_error(exc)
+        raise FileError(f"{locate(path, root, loc)}: {msg}") from None
