@@ -14,8 +14,9 @@ import numpy as np
 from companion.learning.model import load_model
 from companion.learning.pruning import prune
 from companion.learning.shipped import rebuild
+from mtcommon.data import params_dir
 
-MODELS = Path(__file__).resolve().parents[1] / "params" / "models"
+MODELS = params_dir() / "models"
 
 
 def per_call_us(fn: Callable[[], object], repeats: int) -> tuple[float, float]:

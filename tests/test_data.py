@@ -71,4 +71,5 @@ def test_the_cli_takes_a_mission_name(capsys: pytest.CaptureFixture[str]) -> Non
     assert "mission 'paper-slalom' is valid" in capsys.readouterr().out
     assert main(["mission", "check", "no-such-mission"]) == 2
     err = capsys.readouterr().err
-    assert "no mission named 'no-such-mission'" in err and "paper-slalom" in err
+    assert "no mission named 'no-such-mission'" in err
+    assert "paper-slalom" in err
