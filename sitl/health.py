@@ -16,7 +16,7 @@ import time
 
 from pymavlink import mavutil
 
-from sitl.argparsing import HelpFormatter
+from mtcommon.argparsing import HelpFormatter
 
 
 def main(argv: list[str] | None = None) -> int:

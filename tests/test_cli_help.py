@@ -11,7 +11,7 @@ import pytest
 
 from companion.cli import build_parser as companion_parser
 from companion.fleet import FleetConfig, _companion_cmd
-from sitl.argparsing import version
+from mtcommon.argparsing import version
 from sitl.cli import build_parser as sitl_parser
 
 PARSERS = {"sitl": sitl_parser, "companion": companion_parser}

@@ -5,12 +5,11 @@ from __future__ import annotations
 
 import argparse
 import sys
+import textwrap
 from collections.abc import Sequence
 from importlib.metadata import PackageNotFoundError
 from importlib.metadata import version as installed
 from typing import Any
-
-from sitl import __version__
 
 DISTRIBUTION = "meta-tracking"
 
@@ -26,6 +25,10 @@ class HelpFormatter(argparse.ArgumentDefaultsHelpFormatter):
             return action.help
         return super()._get_help_string(action)
 
+    def _split_lines(self, text: str, width: int) -> list[str]:
+        # never at a hyphen: names such as paper-slalom or udpin://0.0.0.0:14540 stay whole
+        return textwrap.wrap(" ".join(text.split()), width, break_on_hyphens=False)
+
 
 class RawDescriptionHelpFormatter(HelpFormatter, argparse.RawDescriptionHelpFormatter):
     """The same, with the description and epilog printed as written (a table)."""
@@ -36,7 +39,7 @@ def version() -> str:
     try:
         return installed(DISTRIBUTION)
     except PackageNotFoundError:
-        return f"{__version__} (a source tree, not installed)"
+        return "unknown (a source tree, not installed)"
 
 
 def add_version(p: argparse.ArgumentParser) -> None:
