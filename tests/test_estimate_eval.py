@@ -9,9 +9,9 @@ import pytest
 
 from companion.config import load_tracker_config, load_tuned_gains
 from companion.evaluation.evaluate import evaluate
-from companion.evaluation.metrics import path_deviation
 from companion.evaluation.runs import fly_variants, scenario_flight
 from companion.evaluation.variants import Models, load_variants, variant_method
+from companion.metrics import path_deviation
 from companion.scenarios import load_scenarios
 from sitl.estimate import parse_estimate
 

@@ -17,9 +17,9 @@ import numpy as np
 import numpy.typing as npt
 
 from companion.config import load_tracker_config, load_tuned_gains
-from companion.evaluation.metrics import estimate_floor, path_deviation, tracking_error
 from companion.evaluation.runs import Run, fly_variants, scenario_flight
 from companion.evaluation.variants import Models, load_variants, variant_method
+from companion.metrics import estimate_floor, path_deviation, tracking_error
 from companion.scenarios import load_scenarios
 from sitl.estimate import estimate_label, parse_estimate
 from sitl.faults import Fault

@@ -22,11 +22,11 @@ from pathlib import Path
 
 import numpy as np
 
-from companion.evaluation.metrics import path_deviation
 from companion.evaluation.ulog_truth import TruthScore, UlogError, load_track, newest_ulog, score_on_truth
 from companion.flight.flightlog import read_log
 from companion.flight.px4sih import RTK_GNSS, GroundStation, Px4Sih, Px4SihError
 from companion.flight.sitlproc import SitlProcess
+from companion.metrics import path_deviation
 from companion.mission import load_mission
 
 PHANTOM_M = 0.5  # m: a truth that climbed less than this never took off

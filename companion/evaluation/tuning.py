@@ -17,10 +17,10 @@ import numpy as np
 from pydantic import BaseModel, ConfigDict, Field
 
 from companion.config import Gains, TrackerConfig, load_tracker_config, load_tuned_gains
-from companion.evaluation.metrics import path_deviation
 from companion.evaluation.runs import Flight, fly_variants
 from companion.evaluation.variants import Models, Variant, load_variants, variant_method
 from companion.learning.training_sets import TrajectorySet
+from companion.metrics import path_deviation
 from mtcommon.data import data_path, params_dir
 from mtcommon.yamlio import locate, read_yaml, validated
 from sitl.estimate import parse_estimate

@@ -16,7 +16,7 @@ from pathlib import Path
 import numpy as np
 import numpy.typing as npt
 
-from companion.evaluation.metrics import path_deviation
+from companion.metrics import path_deviation
 from companion.trajectory import Trajectory
 
 Array = npt.NDArray[np.float64]

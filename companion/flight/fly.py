@@ -37,7 +37,6 @@ import numpy as np
 import numpy.typing as npt
 
 from companion.config import load_tracker_config, method_for
-from companion.evaluation.metrics import path_deviation, tracking_error
 from companion.flight.flightlog import FlightLog, log_name, mission_header
 from companion.flight.link import FCLink, LinkError
 from companion.flight.relearner import Relearner, RelearnerError
@@ -52,6 +51,7 @@ from companion.flight.supervisor import (
 )
 from companion.ground.mqtt import GroundLink, MqttConfig
 from companion.learning.model import Model, ModelError, load_model
+from companion.metrics import path_deviation, tracking_error
 from companion.mission import Mission
 from companion.missioncheck import DEFAULT_VEHICLE, check_mission, load_limits
 from companion.tracker import Command, Relearned, Tracker

@@ -14,9 +14,9 @@ import numpy as np
 from threadpoolctl import threadpool_limits
 
 from companion.config import TrackerConfig, load_tracker_config, load_tuned_gains
-from companion.evaluation.metrics import path_deviation, tracking_error
 from companion.evaluation.runs import Flight, RowSpec, Run, fly_rows
 from companion.evaluation.variants import Models, Variant, load_variants, variant_method
+from companion.metrics import path_deviation, tracking_error
 from companion.sweep.grid import Case, Chunk
 from companion.trajectory import Trajectory
 from sitl.estimate import parse_estimate

@@ -1,4 +1,5 @@
-"""The evaluator's measures: the paper's path deviation and the time-indexed tracking error."""
+"""Deviation from the path: the paper's path deviation and the time-indexed tracking error,
+measured alike by a flight on its own log and by the evaluator."""
 
 from __future__ import annotations
 
