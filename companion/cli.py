@@ -95,6 +95,10 @@ def _add_eval(sub: Any) -> None:
                    "autopilot and the Tracker fly on: ideal (the truth), mocap, vision, gnss, a "
                    "file; NAME@50ms adds an output delay (deviations are always measured on the "
                    "truth)")
+    e.add_argument("--relearn-delay-steps", type=int, default=0, metavar="N",
+                   help="install a relearned model N setpoint steps after the monitor asked "
+                   "for it (0: in line, before that step's command; 1: as `companion fly` "
+                   "does, the model from its worker looked for from the next step on)")
     e.add_argument("--workers", type=int, help="processes (default: one per CPU)")
     e.add_argument("--json", type=Path, help="write the rows as JSON here")
     e.add_argument("--plots", type=Path, help="write the figures into this directory")
@@ -343,7 +347,8 @@ def _eval(args: argparse.Namespace) -> int:
                             fcs=args.fc.split(","),
                             variants=args.variants.split(",") if args.variants else None,
                             runs=args.runs, seed=args.seed, workers=args.workers,
-                            estimates=args.estimate.split(","))
+                            estimates=args.estimate.split(","),
+                            relearn_delay_steps=args.relearn_delay_steps)
     print(format_table(rows))
     print()
     print(format_checks(checks(rows)))

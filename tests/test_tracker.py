@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import time
-from concurrent.futures import ThreadPoolExecutor
+from concurrent.futures import Future, ThreadPoolExecutor
 from dataclasses import dataclass
 
 import numpy as np
@@ -12,8 +12,17 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from companion.config import Gains, Method, Monitor, TrackerConfig, load_tracker_config
-from companion.learning.model import load_model
-from companion.tracker import Command, Now, Tracker, relearn
+from companion.learning.model import Model, load_model
+from companion.tracker import (
+    Command,
+    InlineRelearning,
+    Now,
+    Relearned,
+    RelearnJob,
+    StepDriver,
+    Tracker,
+    relearn,
+)
 from companion.tracker.laws import clamp_norm, lookahead_step, pid
 from companion.trajectory import through
 from mtcommon.data import params_dir
@@ -124,9 +133,10 @@ def model() -> object:
 
 def fly_line(tr: Tracker, steps: int, side: float = 0.03, start: int = 0) -> list[Command]:
     out = []
+    driver = StepDriver(tr, InlineRelearning(), install_delay_steps=0)  # relearn in line
     for k in range(start, start + steps):
         t = k * DT
-        out.append(tr.step(t, LINE.position(t) + [0, side, 0], [1.0, 0, 0]))
+        out.append(driver.step(t, LINE.position(t) + [0, side, 0], [1.0, 0, 0]).command)
     return out
 
 
@@ -258,24 +268,61 @@ def test_a_law_with_a_predictor_needs_exactly_one_source() -> None:
         Tracker(LINE, paper(), cfg())
 
 
+class ThreadRelearning:
+    """A worker thread behind the driver's Relearning interface (the flight's is a process)."""
+
+    available = True
+
+    def __init__(self, pool: ThreadPoolExecutor) -> None:
+        self.pool = pool
+
+    def submit(self, meta_model: Model, job: RelearnJob) -> Future[Relearned]:
+        return self.pool.submit(relearn, meta_model, job)
+
+    def failed(self, error: BaseException) -> None:
+        raise error
+
+
+def jolted(k: int) -> float:
+    return 0.3 if k % 7 == 0 else 0.03  # m: jolts that invalidate the model now and then
+
+
 def test_relearning_off_the_loop_is_the_same_code() -> None:
-    """Flight's pattern: the monitor asks, a worker thread relearns, the loop keeps stepping with
-    the old model and swaps the new one in when it is ready."""
+    """Flight's pattern through the one driver: the monitor asks, a worker thread relearns,
+    the loop keeps stepping with the old model and swaps the new one in when it is ready."""
     c = load_tracker_config()
     tr = Tracker(LINE, paper(), c, model=model())  # type: ignore[arg-type]
     fly_line(tr, c.support_k + 2)
-    pending = None
     with ThreadPoolExecutor(max_workers=1) as pool:
+        driver = StepDriver(tr, ThreadRelearning(pool), install_delay_steps=1)
         for k in range(c.support_k + 2, c.support_k + 60):
-            side = 0.3 if k % 7 == 0 else 0.03  # jolts that invalidate the model now and then
-            due = tr.observe(k * DT, LINE.position(k * DT) + [0, side, 0], [1.0, 0, 0])
-            if pending is not None and pending.done():
-                tr.install(pending.result())
-                pending = None
-            if due and pending is None:
-                assert tr.meta_model is not None
-                pending = pool.submit(relearn, tr.meta_model, tr.relearn_job())
-            cmd = tr.command()  # never waits for the worker
-            assert np.isfinite(cmd.r).all()
+            step = driver.step(k * DT, LINE.position(k * DT) + [0, jolted(k), 0], [1.0, 0, 0])
+            assert np.isfinite(step.command.r).all()  # never waits for the worker
             time.sleep(0.01)  # the rest of the setpoint period (shortened)
     assert tr.relearns >= 2
+
+
+@pytest.mark.parametrize("delay", [0, 1, 3])
+def test_the_driver_installs_a_relearn_its_delay_after_asking_and_asks_nothing_meanwhile(
+        delay: int) -> None:
+    c = load_tracker_config()
+    tr = Tracker(LINE, paper(), c, model=model())  # type: ignore[arg-type]
+    fly_line(tr, c.support_k + 2)
+    inline = InlineRelearning()
+    driver = StepDriver(tr, inline, install_delay_steps=delay)
+    asked, installed, due_while_pending = [], [], 0
+    for k in range(c.support_k + 2, c.support_k + 80):
+        pending_before = driver.pending
+        submits = len(inline.seconds)
+        step = driver.step(k * DT, LINE.position(k * DT) + [0, jolted(k), 0], [1.0, 0, 0])
+        if len(inline.seconds) > submits:
+            asked.append(k)
+        if step.relearned:
+            installed.append(k)
+        due_while_pending += step.due and pending_before and not step.relearned
+    assert len(asked) >= 3
+    assert installed == [k + delay for k in asked][:len(installed)]  # each exactly its delay
+    assert len(installed) >= len(asked) - 1  # at most the last one still pending
+    assert tr.relearns == len(installed)
+    if delay == 3:  # the case the first assert guards occurred: the monitor asked meanwhile
+        assert due_while_pending > 0

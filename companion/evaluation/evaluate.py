@@ -77,6 +77,7 @@ class Job:
     runs: int
     seed: int
     estimate: str = "ideal"
+    relearn_delay_steps: int = 0  # 0: in line, before the step's command; 1: as the flight
 
 
 def _row(scenario: str, fc: str, variant: str, runs: list[Run], dev: list[Array],
@@ -102,7 +103,8 @@ def run_job(job: Job) -> tuple[list[Row], list[Trace]]:
     chosen = [(variants[v], variant_method(variants[v], cfg, job.fc, tuned=tuned,
                                            estimate=job.estimate)) for v in job.variants]
     runs = fly_variants(flight, job.fc, chosen, cfg=cfg, models=Models(), runs=job.runs,
-                        seed=job.seed, estimate=parse_estimate(job.estimate))
+                        seed=job.seed, estimate=parse_estimate(job.estimate),
+                        relearn_delay_steps=job.relearn_delay_steps)
     traj = flight.trajectory
     desired = traj.position(np.linspace(0.0, traj.duration, 400))
     rows, traces = [], []
@@ -123,10 +125,13 @@ def evaluate(*, scenarios_path: str | None = None, scenarios: Sequence[str] | No
              fcs: Sequence[str] = ("pd", "px4"), variants: Sequence[str] | None = None,
              runs: int = 8, seed: int = 0, workers: int | None = None,
              progress: bool = True, estimates: Sequence[str] = ("ideal",),
-             ) -> tuple[list[Row], list[Trace]]:
+             relearn_delay_steps: int = 0) -> tuple[list[Row], list[Trace]]:
     """Every (scenario, FC profile, estimate, variant) row, in a deterministic order; the
     estimate is what the autopilot and the Tracker see (`ideal`: the truth); deviations are
-    always measured on the truth."""
+    always measured on the truth. A relearn is installed relearn_delay_steps after it was
+    asked (0: at once, in line; 1: as in flight, companion/tracker/driver.py)."""
+    if relearn_delay_steps < 0:
+        raise ValueError(f"relearn delay must be >= 0 steps, got {relearn_delay_steps}")
     names = [s.name for s in load_scenarios(scenarios_path, names=list(scenarios) if scenarios else None)]
     known = load_variants()
     chosen = tuple(variants) if variants else tuple(known)
@@ -134,7 +139,7 @@ def evaluate(*, scenarios_path: str | None = None, scenarios: Sequence[str] | No
     if unknown:
         raise ValueError(f"unknown variant {', '.join(unknown)} (known: {', '.join(known)})")
     labels = [estimate_label(parse_estimate(e)) for e in estimates]  # refused here if unknown
-    jobs = [Job(scenarios_path, s, fc, chosen, runs, seed, e)
+    jobs = [Job(scenarios_path, s, fc, chosen, runs, seed, e, relearn_delay_steps)
             for e in labels for s in names for fc in fcs]
     n_workers = workers or min(len(jobs), os.cpu_count() or 1)
     results: list[tuple[list[Row], list[Trace]]] = []

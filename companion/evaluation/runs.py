@@ -15,7 +15,7 @@ import numpy.typing as npt
 from companion.config import Method, TrackerConfig
 from companion.evaluation.variants import Models, Variant, build_tracker
 from companion.scenarios import Scenario
-from companion.tracker import Command, Tracker
+from companion.tracker import Command, InlineRelearning, StepDriver, Tracker
 from companion.trajectory import Trajectory
 from sitl.batch import Setpoints, fly, make_engine, substeps
 from sitl.engine import Engine
@@ -70,6 +70,8 @@ class Run:
 class _Driver:
     variant: Variant
     tracker: Tracker
+    steps: StepDriver
+    relearning: InlineRelearning
     commands: list[Command] = field(default_factory=list)
     step_s: list[float] = field(default_factory=list)
     relearn_at: list[int] = field(default_factory=list)
@@ -98,7 +100,7 @@ def perturbed_starts(traj: Trajectory, runs: int, perturb_m: float, seed: int) -
 def fly_variants(flight: Flight, fc: str, variants: list[tuple[Variant, Method]], *,
                  cfg: TrackerConfig, models: Models, runs: int = 8, perturb_m: float = 0.001,
                  seed: int = 0, hold_s: float = 1.0, vehicle: str = "hummingbird",
-                 estimate: EstimateProfile = IDEAL) -> list[Run]:
+                 estimate: EstimateProfile = IDEAL, relearn_delay_steps: int = 0) -> list[Run]:
     """Fly `runs` perturbed starts of `flight` under every variant; deterministic for a seed.
 
     The perturbation (about perturb_m per axis, normal) and the estimate's errors are the same
@@ -107,12 +109,18 @@ def fly_variants(flight: Flight, fc: str, variants: list[tuple[Variant, Method]]
     starts = perturbed_starts(flight.trajectory, runs, perturb_m, seed)
     specs = [RowSpec(flight, v, method, starts[i], seed + i, i, estimate, 7919 * seed + i)
              for v, method in variants for i in range(runs)]
-    return fly_rows(specs, fc, cfg=cfg, models=models, hold_s=hold_s, vehicle=vehicle)
+    return fly_rows(specs, fc, cfg=cfg, models=models, hold_s=hold_s, vehicle=vehicle,
+                    relearn_delay_steps=relearn_delay_steps)
 
 
 def fly_rows(specs: list[RowSpec], fc: str, *, cfg: TrackerConfig, models: Models,
-             hold_s: float = 1.0, vehicle: str = "hummingbird") -> list[Run]:
+             hold_s: float = 1.0, vehicle: str = "hummingbird",
+             relearn_delay_steps: int = 0) -> list[Run]:
     """Fly every spec as one row of one batched engine, each steered by its own Tracker.
+
+    Each Tracker is driven by the flight's own step driver with relearning in line; a relearn
+    asked at step k is installed at step k + relearn_delay_steps (0: before that step's
+    command; 1: the flight's delay, companion/tracker/driver.py).
 
     The engine flies the longest trajectory plus hold_s; rows whose trajectory is shorter hold
     its end (their metrics then include that hover: batch flights of one duration together).
@@ -130,7 +138,8 @@ def fly_rows(specs: list[RowSpec], fc: str, *, cfg: TrackerConfig, models: Model
         tr = build_tracker(s.variant, s.method, cfg, fl.trajectory, family=fl.family, fc=fc,
                            correct_z=fl.correct_z, models=models, engine=engine, row=row,
                            substeps=n_sub, seed=s.seed)
-        drivers.append(_Driver(s.variant, tr))
+        inline = InlineRelearning()
+        drivers.append(_Driver(s.variant, tr, StepDriver(tr, inline, relearn_delay_steps), inline))
 
     p_est = []
 
@@ -141,14 +150,12 @@ def fly_rows(specs: list[RowSpec], fc: str, *, cfg: TrackerConfig, models: Model
         r = np.empty((n_rows, 3))
         rv = np.empty((n_rows, 3))
         for row, drv in enumerate(drivers):
-            before = len(drv.tracker.relearn_seconds)
             start = time.perf_counter()
-            cmd = drv.tracker.step(e.t, pos[row], vel[row], age_s=e.t - float(valid[row]))
-            spent = time.perf_counter() - start
-            if len(drv.tracker.relearn_seconds) > before:
-                spent -= drv.tracker.relearn_seconds[-1]
+            stepped = drv.steps.step(e.t, pos[row], vel[row], age_s=e.t - float(valid[row]))
+            cmd = stepped.command
+            drv.step_s.append(time.perf_counter() - start - stepped.submit_s)  # no relearning
+            if stepped.relearned:
                 drv.relearn_at.append(k)
-            drv.step_s.append(spent)
             drv.commands.append(cmd)
             r[row], rv[row] = cmd.r, cmd.r_v
         return Setpoints(position=r, velocity=rv)
@@ -170,6 +177,6 @@ def fly_rows(specs: list[RowSpec], fc: str, *, cfg: TrackerConfig, models: Model
                        np.array([c.c for c in cmds]),
                        np.array([c.prediction for c in cmds]),
                        np.array([c.validation for c in cmds]), drv.relearn_at,
-                       np.array(drv.step_s), list(tr.relearn_seconds), tr.fallbacks, x_train,
+                       np.array(drv.step_s), list(drv.relearning.seconds), tr.fallbacks, x_train,
                        np.array(p_est)[:, row], est_err[:, row], np.array([c.d for c in cmds])))
     return out

@@ -54,7 +54,7 @@ from companion.learning.model import Model, ModelError, load_model
 from companion.metrics import path_deviation, tracking_error
 from companion.mission import Mission
 from companion.missioncheck import DEFAULT_VEHICLE, check_mission, load_limits
-from companion.tracker import Command, Relearned, Tracker
+from companion.tracker import Command, StepDriver, Tracker
 from companion.trajectory import through
 from mtcommon.data import params_dir
 
@@ -437,7 +437,9 @@ async def _mission(fc: FCLink, tracker: Tracker, flightlog: FlightLog, cfg: Flig
     finished = asyncio.Event()
 
     async def control() -> None:
-        pending: Future[Relearned] | None = None
+        # the one step driver (companion/tracker/driver.py), as the evaluator's: a model asked
+        # after observing step k is looked for from step k + 1 on, in the relearn worker
+        driver = StepDriver(tracker, relearner, install_delay_steps=1)
         t0 = time.monotonic()
         last_send = None
         k = 0
@@ -449,22 +451,10 @@ async def _mission(fc: FCLink, tracker: Tracker, flightlog: FlightLog, cfg: Flig
             sample_at, valid_s = fc.cells.position_at, fc.cells.position_valid_s
             begin = time.perf_counter()
             age_s = fc.sample_age_s()  # the estimate's delay and the link's, autopilot seconds
-            due = tracker.observe(k * dt, p, v, age_s)
-            relearned = False
-            if pending is not None and pending.done():
-                if (error := pending.exception()) is None:
-                    tracker.install(pending.result())
-                    relearned = True
-                else:
-                    assert relearner is not None
-                    relearner.failed(error)
-                pending = None
+            stepped = driver.step(k * dt, p, v, age_s)
+            cmd, relearned = stepped.command, stepped.relearned
             if relearner is not None and not relearner.news.empty():
                 _relearn_news(relearner.news.get_nowait(), ground, k * dt)
-            if (due and pending is None and relearner is not None and relearner.available
-                    and tracker.meta_model is not None):
-                pending = relearner.submit(tracker.meta_model, tracker.relearn_job())
-            cmd = tracker.command()
             step_ms = (time.perf_counter() - begin) * 1e3
             guard(float(np.linalg.norm(cmd.d)))  # before sending: a breach sends nothing more
             await fc.send(cmd.r, cmd.r_v)

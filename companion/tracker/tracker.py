@@ -1,11 +1,11 @@
 """The Tracker: one step of reference correction, monitoring and relearning per setpoint period.
 
-Pure: no asyncio, no I/O, no clock. The flight process and the evaluator drive the same object:
+Pure: no asyncio, no I/O, no clock. The flight process and the evaluator drive the same object
+through one step driver (companion/tracker/driver.py: observe, relearn, command):
   observe(t, p, v)   the state at step k arrives: record the sample of step k-1, the observed
                      deviation d(k), the validity s(k) of the last prediction; True = relearn due
   command()          the setpoint r(k+1), r_v(k+1) to send now, with everything the log needs
-  relearn_job() / install(model)   relearning, synchronous (evaluator) or in a worker (flight)
-  step(t, p, v)      observe, relearn in line when due, command: the evaluator's loop
+  relearn_job() / install(model)   relearning, in line (evaluator) or in a worker (flight)
 
 Phases: collecting (a model is waiting for its first K samples; the paper flies uncorrected,
 `best` flies the non-learned rule meanwhile), correcting. Time t is in seconds from the start
@@ -15,7 +15,6 @@ of the trajectory.
 from __future__ import annotations
 
 import math
-import time
 from collections import deque
 from dataclasses import dataclass
 
@@ -28,7 +27,7 @@ from companion.learning.model import Model
 from companion.tracker.history import History
 from companion.tracker.laws import clamp_norm, lookahead_step, pid
 from companion.tracker.predictor import ModelPredictor, Now, Predictor
-from companion.tracker.relearn import Relearned, RelearnJob, relearn
+from companion.tracker.relearn import Relearned, RelearnJob
 from companion.trajectory import Trajectory
 
 Array = npt.NDArray[np.float64]
@@ -101,7 +100,6 @@ class Tracker:
         self.history = (History(cfg.history_window, fs.n_in, fs.n_out) if fs is not None else None)
         self.relearns = 0  # models installed by relearning (not counting the first adaptation)
         self.fallbacks = 0
-        self.relearn_seconds: list[float] = []
         self.training_steps = np.empty(0, dtype=np.intp)  # samples of the last (re)adaptation
         self._k = 0
         self._t = 0.0
@@ -395,13 +393,3 @@ class Tracker:
         lim = self.cfg.limits
         c = clamp_norm(c, lim.correction_max_m)
         return self._c + clamp_norm(c - self._c, lim.correction_speed_max_m_s * self.dt)
-
-    # ------------------------------------------------------------------ the evaluator's loop
-    def step(self, t: float, p: npt.ArrayLike, v: npt.ArrayLike, age_s: float = 0.0) -> Command:
-        """observe, relearn synchronously when due, command."""
-        if self.observe(t, p, v, age_s) and self.meta_model is not None:
-            start = time.perf_counter()
-            self.install(relearn(self.meta_model, self.relearn_job()))
-            self.relearn_seconds.append(time.perf_counter() - start)
-        return self.command()
-
