@@ -39,7 +39,6 @@ from tests.support import sitl_process
 POS_ONLY = 2552
 KEY = bytes(random.Random(13).randrange(256) for _ in range(32))
 HOLD_MODE = (4 << 16) | (3 << 24)  # PX4 custom mode AUTO_LOITER
-OFFBOARD_MODE = 6 << 16
 
 
 def _encoder(key: bytes | None = None, link_id: int = 0, timestamp: int | None = None,

@@ -19,8 +19,7 @@ Array = npt.NDArray[np.float64]
 
 # Input terms, each 3-D, computed from one step's quantities.
 INPUT_TERMS = ("dr", "drv", "v", "a", "dr_prev", "drv_prev", "ref_a")
-# Output terms: dp = p(k+1) - p(k); dp_res = dp - v(k) Δ; dv = v(k+1) - v(k).
-OUTPUT_TERMS = ("dp", "dp_res", "dv")
+# Output terms (see FeatureSet.y): dp = p(k+1) - p(k); dp_res = dp - v(k) Δ; dv = v(k+1) - v(k).
 
 
 @dataclass(frozen=True)
@@ -51,10 +50,6 @@ class FeatureSet:
     @property
     def n_out(self) -> int:
         return 3 * len(self.outputs)
-
-    @property
-    def predicts_velocity(self) -> bool:
-        return "dv" in self.outputs
 
     @cached_property
     def _columns(self) -> npt.NDArray[np.intp]:

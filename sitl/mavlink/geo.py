@@ -1,4 +1,4 @@
-"""Local NED <-> WGS-84 around the local origin (flat earth: metres of error only beyond ~10 km)."""
+"""Local NED -> WGS-84 around the local origin (flat earth: metres of error only beyond ~10 km)."""
 
 from __future__ import annotations
 
@@ -14,9 +14,3 @@ def ned_to_global(x: float, y: float, z: float, lat0_deg: float, lon0_deg: float
     lon = lon0_deg + math.degrees(y / (EARTH_RADIUS_M * math.cos(math.radians(lat0_deg))))
     return lat, lon, alt0_m - z
 
-
-def global_to_ned(lat_deg: float, lon_deg: float, alt_m: float, lat0_deg: float,
-                  lon0_deg: float, alt0_m: float) -> tuple[float, float, float]:
-    x = math.radians(lat_deg - lat0_deg) * EARTH_RADIUS_M
-    y = math.radians(lon_deg - lon0_deg) * EARTH_RADIUS_M * math.cos(math.radians(lat0_deg))
-    return x, y, alt0_m - alt_m
