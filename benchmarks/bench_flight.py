@@ -1,7 +1,7 @@
 """The flight process's timing against the bundled SITL over UDP loopback.
 
 The SITL runs at 2.5x, so the 20 Hz method steps come every 20 ms of wall time: the loop runs
-at 50 Hz while the paper's method relearns in its worker thread (about 150 times a flight).
+at 50 Hz while the paper's method relearns in its worker process (about 150 times a flight).
 Figures: setpoint period jitter |period - 20 ms| (p50, p99), how late steps start, the time
 from a telemetry sample's arrival to the setpoint handed to MAVSDK, and the companion
 process's CPU share (all its threads, MAVSDK's included) over the mission.

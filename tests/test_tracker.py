@@ -259,8 +259,8 @@ def test_a_law_with_a_predictor_needs_exactly_one_source() -> None:
 
 
 def test_relearning_off_the_loop_is_the_same_code() -> None:
-    """Flight's pattern: the monitor asks, a worker thread relearns, the loop keeps stepping with
-    the old model and swaps the new one in when it is ready."""
+    """Flight's pattern: the monitor asks, a worker relearns (the flight's is a process, a thread
+    here), the loop keeps stepping with the old model and swaps the new one in when it is ready."""
     c = load_tracker_config()
     tr = Tracker(LINE, paper(), c, model=model())  # type: ignore[arg-type]
     fly_line(tr, c.support_k + 2)

@@ -30,7 +30,8 @@ class History:
         self.count += 1
 
     def arrays(self) -> tuple[Array, Array, npt.NDArray[np.intp]]:
-        """x, y and the steps, copied (safe to hand to a worker thread), oldest first."""
+        """x, y and the steps, copied (safe to hand to the relearn process: the executor pickles the job
+        later, from its own thread, while the history goes on filling), oldest first."""
         if self.count <= self.window:
             n = self.count
             return self._x[:n].copy(), self._y[:n].copy(), self._step[:n].copy()

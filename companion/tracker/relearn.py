@@ -1,6 +1,6 @@
 """Relearning (paper IV-C.3): prune the history to K representative samples, re-adapt the
 meta-trained model on them. Pure and synchronous: the evaluator calls it in line, the flight
-process in a worker thread; the same code either way."""
+in its relearn worker process (companion/flight/relearner.py); the same code either way."""
 
 from __future__ import annotations
 

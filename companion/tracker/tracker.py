@@ -4,7 +4,7 @@ Pure: no asyncio, no I/O, no clock. The flight process and the evaluator drive t
   observe(t, p, v)   the state at step k arrives: record the sample of step k-1, the observed
                      deviation d(k), the validity s(k) of the last prediction; True = relearn due
   command()          the setpoint r(k+1), r_v(k+1) to send now, with everything the log needs
-  relearn_job() / install(model)   relearning, synchronous (evaluator) or in a worker (flight)
+  relearn_job() / install(model)   relearning, synchronous (evaluator) or in the relearn process (flight)
   step(t, p, v)      observe, relearn in line when due, command: the evaluator's loop
 
 Phases: collecting (a model is waiting for its first K samples; the paper flies uncorrected,
