@@ -12,6 +12,7 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
+from companion.modes import METHOD_CHOICES
 from mtcommon.argparsing import HelpFormatter, RawDescriptionHelpFormatter, add_deprecated, add_version
 from mtcommon.yamlio import FileError
 
@@ -157,7 +158,7 @@ def _add_fly(sub: Any) -> None:
     f.add_argument("mission", type=Path, help=MISSION_HELP)
     _check_arguments(f)
     f.add_argument("--url", default="udpin://0.0.0.0:14540", help="MAVSDK connection URL")
-    f.add_argument("--method", default="best", choices=["none", "paper", "rule", "best"],
+    f.add_argument("--method", default="best", choices=METHOD_CHOICES,
                    help="none: uncorrected; paper: the method as published; rule: the "
                    "non-learned rule (no_predictor, tuned gains); best: the product")
     f.add_argument("--model", type=Path, help="model artifact (default: the shipped one)")
@@ -203,7 +204,7 @@ def _add_fleet(sub: Any) -> None:
                     "flies: a shipped mission's name or a mission file")
     fl.add_argument("--faults", type=Path, help="per-vehicle faults (vehicles: [{faults: [...]}]; "
                     "cycled; default: none)")
-    fl.add_argument("--method", default="best", choices=["none", "paper", "rule", "best"],
+    fl.add_argument("--method", default="best", choices=METHOD_CHOICES,
                     help="what every companion flies (as `companion fly --method`)")
     fl.add_argument("--fc", default="px4", choices=["px4", "pd"],
                     help="the SITLs' controller and the companions' tuned gains")

@@ -29,7 +29,7 @@ from companion.flight.flightlog import (
 )
 from companion.flight.report import comparison_figure, report_figure, write_report
 from companion.mission import Mission, load_mission
-from companion.tracker import Command
+from companion.tracker import Command, Phase
 from sitl.faults import (
     FAULT_KINDS,
     AttitudeBias,
@@ -91,7 +91,7 @@ def _write_log(path: Path, mission: Mission, method: str, meta: dict[str, str]) 
         p = traj.position(t) + offset
         cmd = Command(t=t, r=pd[0] - offset, r_v=vd[0], p_d=pd[0], v_d=vd[0], c=-offset,
                       d=-offset, prediction=nan, validation=pd[0], valid=True,
-                      relearn_due=False, fallback=False, phase="correcting")
+                      relearn_due=False, fallback=False, phase=Phase.CORRECTING)
         log.step(cmd, p, vd[0], relearned=k == 100, step_ms=0.1, late_ms=0.0, latency_ms=1.0)
     log.close()
     return path

@@ -28,8 +28,8 @@ ROOT = Path(__file__).resolve().parents[1]
 # the online core: packages whole, or single modules
 CORE = (
     "companion", "companion.bounded", "companion.closest_kernel", "companion.config",
-    "companion.metrics", "companion.mission", "companion.missioncheck", "companion.plan",
-    "companion.trajectory", "companion.tracker", "companion.ground",
+    "companion.metrics", "companion.mission", "companion.missioncheck", "companion.modes",
+    "companion.plan", "companion.trajectory", "companion.tracker", "companion.ground",
     "companion.flight", "companion.flight.clock", "companion.flight.flightlog",
     "companion.flight.fly", "companion.flight.link", "companion.flight.relearner",
     "companion.flight.supervisor",

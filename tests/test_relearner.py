@@ -14,6 +14,7 @@ import numpy as np
 from companion.flight.fly import default_model
 from companion.flight.relearner import Relearner
 from companion.learning.model import load_model
+from companion.modes import FlyMethod
 from companion.tracker import Relearned
 from companion.tracker.relearn import RelearnJob
 
@@ -32,7 +33,7 @@ def news_until(r: Relearner, text: str, timeout_s: float = 120.0) -> list[str]:
 
 
 def test_a_killed_worker_is_replaced_and_the_replacement_relearns() -> None:
-    model = load_model(default_model("paper", "px4"), dt=0.05)
+    model = load_model(default_model(FlyMethod.PAPER, "px4"), dt=0.05)
     n_in, n_out = model.features.n_in, model.features.n_out
     rng = np.random.default_rng(3)
     job = RelearnJob(rng.normal(size=(60, n_in)), rng.normal(size=(60, n_out)) * 1e-3,

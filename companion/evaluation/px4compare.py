@@ -28,6 +28,7 @@ from companion.flight.px4sih import RTK_GNSS, GroundStation, Px4Sih, Px4SihError
 from companion.flight.sitlproc import SitlProcess
 from companion.metrics import path_deviation
 from companion.mission import load_mission
+from companion.modes import METHOD_CHOICES
 
 PHANTOM_M = 0.5  # m: a truth that climbed less than this never took off
 TRIES = 3
@@ -69,7 +70,7 @@ CONDITIONS = {c.name: c for c in (
     Condition("IMU rotated -8 deg, from the mission's start", imu_x_deg=-8.0),
 )}
 AUTOPILOTS = ("px4-stock", "px4-rtk", "sitl")
-METHODS = ("none", "paper", "rule", "best")
+METHODS = METHOD_CHOICES
 
 
 @dataclass(frozen=True)

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from dataclasses import dataclass, field, replace
+from enum import StrEnum
 from pathlib import Path
 from typing import Literal
 
@@ -18,6 +19,15 @@ from companion.trajectory import Trajectory
 from mtcommon.data import params_dir
 from mtcommon.yamlio import FileError, read_yaml, validated
 from sitl.engine import Engine
+
+
+class PredictorKind(StrEnum):
+    """What predicts for a variant's method (params/eval/variants.yaml `predictor`)."""
+
+    NONE = "none"
+    MODEL = "model"  # the variant's meta-trained model, adapted in flight
+    RANDOM_INIT = "random_init"  # that model's network freshly initialized
+    ORACLE = "oracle"  # the simulator itself
 
 
 class _Variant(BaseModel):
@@ -37,7 +47,7 @@ class _File(BaseModel):
 class Variant:
     name: str
     method: str
-    predictor: str
+    predictor: PredictorKind
     relearn: bool
     model: str | dict[str, str] | None
 
@@ -60,7 +70,7 @@ def load_variants(path: str | Path | None = None) -> dict[str, Variant]:
         if needs_model != (v.model is not None):
             raise FileError(f"{p}: variant {name}: predictor {v.predictor} "
                             f"{'needs' if needs_model else 'takes no'} model")
-        out[name] = Variant(name, v.method, v.predictor, v.relearn, v.model)
+        out[name] = Variant(name, v.method, PredictorKind(v.predictor), v.relearn, v.model)
     return out
 
 
@@ -107,13 +117,13 @@ def variant_method(v: Variant, cfg: TrackerConfig, fc: str, gains: Gains | None 
 def build_tracker(v: Variant, method: Method, cfg: TrackerConfig, trajectory: Trajectory, *,
                   family: str, fc: str, correct_z: bool, models: Models, engine: Engine,
                   row: int, substeps: int, seed: int) -> Tracker:
-    if v.predictor == "oracle":
+    if v.predictor == PredictorKind.ORACLE:
         return Tracker(trajectory, method, cfg, predictor=OraclePredictor(engine, row, substeps),
                        correct_z=correct_z)
     name = v.model_name(family, fc)
     if name is None:
         return Tracker(trajectory, method, cfg, correct_z=correct_z)
     model = models.get(name)
-    if v.predictor == "random_init":
+    if v.predictor == PredictorKind.RANDOM_INIT:
         model = random_init(model, seed)
     return Tracker(trajectory, method, cfg, model=model, correct_z=correct_z)

@@ -22,13 +22,14 @@ from companion.flight.fly import FlightConfig, FlightResult, fly
 from companion.flight.report import LEGEND, write_comparison, write_report
 from companion.flight.sitlproc import SitlProcess
 from companion.mission import load_mission
+from companion.modes import METHOD_CHOICES
 from mtcommon.data import resolve
 from sitl.faults import load_scenario
 
 INSTANCE = 7  # away from the default 0, so that a real SITL on 14540 is not disturbed
 SCENARIO = "f1star"
 MISSION = "paper-slalom"  # a shipped mission (missions/), found by the data locator
-METHODS = ("none", "paper", "rule", "best")
+METHODS = METHOD_CHOICES
 
 
 def check_instance(instance: int) -> None:

@@ -54,6 +54,7 @@ from companion.learning.model import Model, ModelError, load_model
 from companion.metrics import path_deviation, tracking_error
 from companion.mission import Mission
 from companion.missioncheck import DEFAULT_VEHICLE, check_mission, load_limits
+from companion.modes import FlyMethod
 from companion.tracker import Command, Relearned, Tracker
 from companion.trajectory import through
 from mtcommon.data import params_dir
@@ -64,7 +65,8 @@ log = logging.getLogger("companion.fly")
 # `companion fly --method` to the method in params/companion.yaml: `rule` is the evaluator's
 # no_predictor variant (the paper's PID rule on the observed deviation, its tuned gains), the
 # honest non-learned baseline
-METHODS = {"none": "none", "paper": "paper", "rule": "no_predictor", "best": "best"}
+METHODS = {FlyMethod.NONE: "none", FlyMethod.PAPER: "paper", FlyMethod.RULE: "no_predictor",
+           FlyMethod.BEST: "best"}
 TRANSFER_SPEED_M_S = 0.5  # to the mission's start, uncorrected
 SETTLE_S = 1.0  # held at the goal after the mission
 SETTLED_M, SETTLED_M_S = 0.03, 0.05  # at the start: within 3 cm and 5 cm/s ...
@@ -82,7 +84,7 @@ class GroundCommand(Exception):  # noqa: N818 - a request, not an error
 class FlightConfig:
     url: str
     mission: Mission
-    method: str = "best"  # none, paper, rule or best
+    method: str = "best"  # a FlyMethod's name (none, paper, rule or best), checked by prepare
     model: Path | None = None  # the meta-trained artifact (default: the shipped one for fc)
     fc_profile: str = "px4"  # which tuned gains and look-ahead profile (px4 for a real PX4)
     log_dir: Path = Path("logs")
@@ -109,7 +111,7 @@ class FlightResult:
     relearns: int
     steps: int
     period_jitter_ms_p99: float  # |actual setpoint period - nominal|, wall time
-    method: str
+    method: FlyMethod
     period_jitter_ms_p50: float = math.nan
     cpu_share: float = math.nan  # CPU seconds per wall second over the mission (1 = a core)
     ended_by: str = "mission"  # or "ground: land" / "ground: hold"
@@ -117,12 +119,13 @@ class FlightResult:
     relearn_workers_lost: int = 0  # relearn workers that died in flight (the flight flew on)
 
 
-def default_model(method: str, fc_profile: str) -> Path:
-    name = {"paper": f"paper-table1-{fc_profile}", "best": f"broad-state-{fc_profile}"}[method]
+def default_model(method: FlyMethod, fc_profile: str) -> Path:
+    name = {FlyMethod.PAPER: f"paper-table1-{fc_profile}",
+            FlyMethod.BEST: f"broad-state-{fc_profile}"}[method]
     return params_dir() / "models" / name
 
 
-def prepare(cfg: FlightConfig) -> tuple[Tracker, str]:
+def prepare(cfg: FlightConfig) -> tuple[Tracker, FlyMethod]:
     """The Tracker for this flight, or FlightError before anything flies."""
     if cfg.method not in METHODS:
         raise FlightError(f"unknown method {cfg.method!r} ({', '.join(METHODS)})")
@@ -131,10 +134,10 @@ def prepare(cfg: FlightConfig) -> tuple[Tracker, str]:
     if report.errors:  # the CLI has said it by file and line already; a library caller hears it here
         raise FlightError("refusing to take off: " + "; ".join(report.errors))
     tcfg = load_tracker_config()
-    method_name = cfg.method
+    method_name = chosen = FlyMethod(cfg.method)
     model: Model | None = None
-    if method_for(tcfg, METHODS[cfg.method], cfg.fc_profile).uses_predictor:
-        path = cfg.model or default_model(cfg.method, cfg.fc_profile)
+    if method_for(tcfg, METHODS[chosen], cfg.fc_profile).uses_predictor:
+        path = cfg.model or default_model(chosen, cfg.fc_profile)
         try:
             model = load_model(path, dt=tcfg.dt)
         except ModelError as exc:
@@ -142,7 +145,7 @@ def prepare(cfg: FlightConfig) -> tuple[Tracker, str]:
                 raise FlightError(f"refusing to take off: {exc} (--allow-uncorrected flies "
                                   "without correction)") from None
             log.warning("model unusable (%s): flying uncorrected as allowed", exc)
-            method_name = "none"
+            method_name = FlyMethod.NONE
     method = method_for(tcfg, METHODS[method_name], cfg.fc_profile)
     tracker = Tracker(cfg.mission.trajectory(), method, tcfg,
                       model=model if method.uses_predictor else None)
@@ -227,7 +230,7 @@ async def _obeying(ground: GroundLink | None, phase: Awaitable[T]) -> T:
 
 async def _ended_before_mission(fc: FCLink, sup: Supervisor, command: str,
                                 stage: Callable[[str, str], None], cfg: FlightConfig,
-                                method: str) -> FlightResult:
+                                method: FlyMethod) -> FlightResult:
     """A ground command during take-off, the offboard start or the transfer: obeyed there (no
     flight log yet). abort ends as every abort does (Hold, exit 3). PX4 denies Land and Hold
     only to a disarmed vehicle: denied and not in the air, it never left the ground."""
@@ -265,7 +268,7 @@ async def _check_fence(fc: FCLink, cfg: FlightConfig) -> None:
                           + "; ".join(report.errors))
 
 
-async def _fly(cfg: FlightConfig, tracker: Tracker, method_name: str,
+async def _fly(cfg: FlightConfig, tracker: Tracker, method_name: FlyMethod,
                relearner: Relearner | None, say: Callable[[str], None],
                ground: GroundLink | None, ground_task: asyncio.Task[None] | None) -> FlightResult:
     view = _Now()  # what the ground's telemetry shows of the flight's side
@@ -369,7 +372,7 @@ class _Guard:
                                      f"({off_path_m:.2f} m off)")
 
 
-async def _offboard(fc: FCLink, cfg: FlightConfig, tracker: Tracker, method_name: str,
+async def _offboard(fc: FCLink, cfg: FlightConfig, tracker: Tracker, method_name: FlyMethod,
                     relearner: Relearner | None, ground: GroundLink | None,
                     ground_task: asyncio.Task[None] | None,
                     stage: Callable[[str, str], None], view: _Now) -> _Flown:
@@ -692,7 +695,7 @@ class Watchdog(threading.Thread):
             time.sleep(0.02)
 
 
-def _result(path: Path, tracker: Tracker, periods: list[float], method: str,
+def _result(path: Path, tracker: Tracker, periods: list[float], method: FlyMethod,
             scale: float) -> FlightResult:
     from companion.flight.flightlog import read_log  # noqa: PLC0415 - small, only at the end
 

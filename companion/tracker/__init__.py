@@ -2,7 +2,7 @@
 
 from companion.tracker.predictor import ModelPredictor, Now, Predictor
 from companion.tracker.relearn import Relearned, RelearnJob, relearn
-from companion.tracker.tracker import Command, Tracker
+from companion.tracker.tracker import Command, Phase, Tracker
 
-__all__ = ["Command", "ModelPredictor", "Now", "Predictor", "RelearnJob", "Relearned", "Tracker",
-           "relearn"]
+__all__ = ["Command", "ModelPredictor", "Now", "Phase", "Predictor", "RelearnJob", "Relearned",
+           "Tracker", "relearn"]

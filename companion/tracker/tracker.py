@@ -18,6 +18,7 @@ import math
 import time
 from collections import deque
 from dataclasses import dataclass
+from enum import StrEnum
 
 import numpy as np
 import numpy.typing as npt
@@ -38,6 +39,14 @@ AGE_SMOOTHING_STEPS = 20  # the age's running mean spans about this many steps (
 LAG_HYSTERESIS = 0.15  # of a step: the lag changes only when the age is clearly past a half
 
 
+class Phase(StrEnum):
+    """The Tracker's phase, as the flight log's `phase` column and telemetry's `tracker_phase`."""
+
+    COLLECTING = "collecting"  # a model waits for its first K samples
+    CORRECTING = "correcting"
+    UNCORRECTED = "uncorrected"  # method none
+
+
 @dataclass(frozen=True)
 class Command:
     """One step's output: the setpoint for the FC and what the flight log records (SI, NED)."""
@@ -54,7 +63,7 @@ class Command:
     valid: bool | None  # s(k): was the last validation prediction within delta (None: unchecked)
     relearn_due: bool  # the monitor asked for a relearn at this step
     fallback: bool  # the guard dropped the predicted correction (NaN or absurd prediction)
-    phase: str  # "collecting", "correcting" or "uncorrected" (method none)
+    phase: Phase
 
 
 @dataclass
@@ -338,8 +347,8 @@ class Tracker:
             self._sent = _Sent(self._p, self._v, self._a, sp, sp_v, prev_sp, prev_sp_v, sp_a,
                                has_accel=self._a_ok)
         self._k += 1
-        phase = ("uncorrected" if law == "none" else
-                 "correcting" if self.ready or law == "observed" else "collecting")
+        phase = (Phase.UNCORRECTED if law == "none" else
+                 Phase.CORRECTING if self.ready or law == "observed" else Phase.COLLECTING)
         return Command(self._t, r, r_v, pd_, vd_, c, self._d, prediction, validation,
                        self._valid, self._due, fallback, phase)
 
