@@ -195,21 +195,19 @@ async def fly(cfg: FlightConfig, progress: Callable[[str], None] | None = None) 
         relearner = Relearner() if tracker.meta_model is not None else None
     except RelearnerError as exc:
         raise FlightError(f"refusing to take off: {exc}") from None
-    ground = GroundLink(cfg.mqtt) if cfg.mqtt is not None else None
-    ground_task = asyncio.create_task(ground.run(), name="mqtt") if ground else None
-    try:
-        return await _fly(cfg, tracker, method_name, relearner, say, ground, ground_task)
-    except FlightError as exc:
-        if ground is not None and not isinstance(exc, FlightEnded):  # ended: published already
-            ground.event("ended", kind="refused", reason=str(exc), exit_code=exc.exit_code)
-        raise
-    finally:
-        if relearner is not None:
-            relearner.shutdown()
-        if ground is not None and ground_task is not None:
-            await ground.close()
-            ground_task.cancel()
-            await asyncio.gather(ground_task, return_exceptions=True)
+    async with contextlib.AsyncExitStack() as stack:  # the ground link closes after the relearner
+        ground = (await stack.enter_async_context(GroundLink(cfg.mqtt)) if cfg.mqtt is not None
+                  else None)
+        try:
+            return await _fly(cfg, tracker, method_name, relearner, say, ground,
+                              ground.task if ground is not None else None)
+        except FlightError as exc:
+            if ground is not None and not isinstance(exc, FlightEnded):  # ended: published already
+                ground.event("ended", kind="refused", reason=str(exc), exit_code=exc.exit_code)
+            raise
+        finally:
+            if relearner is not None:
+                relearner.shutdown()
 
 
 async def _obeying(ground: GroundLink | None, phase: Awaitable[T]) -> T:

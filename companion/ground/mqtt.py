@@ -20,6 +20,9 @@ itself fail it is logged and started again on the same connection.
 A broker that is down or flapping never touches the flight: `publish` only puts into a bounded
 queue (the oldest message is dropped when it is full, and counted), and one background task
 connects, drains the queue and reconnects with exponential backoff.
+
+`async with GroundLink(cfg) as ground:` starts that task (`ground.task`) and, on the way out,
+says offline (`close`) and cancels it; `run()` as a task of one's own and `close()` do the same.
 """
 
 from __future__ import annotations
@@ -32,6 +35,7 @@ import math
 import ssl
 import time
 from dataclasses import dataclass, field
+from types import TracebackType
 from typing import Any
 
 import aiomqtt
@@ -114,10 +118,26 @@ class GroundLink:
     _check: CommandCheck = field(init=False)
     _command: str | None = None  # the latest accepted command not yet taken by the flight
     _wanted: asyncio.Event = field(default_factory=asyncio.Event)
+    task: asyncio.Task[None] | None = field(default=None, init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
         self._queue = asyncio.Queue(maxsize=self.cfg.queue_size)
         self._check = CommandCheck(self.cfg.vehicle_id, self.cfg.policy, self.cfg.key)
+
+    async def __aenter__(self) -> GroundLink:
+        self.task = asyncio.create_task(self.run(), name="mqtt")
+        return self
+
+    async def __aexit__(self, exc_type: type[BaseException] | None, exc: BaseException | None,
+                        tb: TracebackType | None) -> None:
+        task, self.task = self.task, None
+        if task is None:
+            return
+        try:
+            await self.close()
+        finally:
+            task.cancel()
+            await asyncio.gather(task, return_exceptions=True)
 
     def take_command(self) -> str | None:
         """The latest accepted command not yet taken (and clear it), or None. Never waits."""
