@@ -288,8 +288,9 @@ def jolted(k: int) -> float:
 
 
 def test_relearning_off_the_loop_is_the_same_code() -> None:
-    """Flight's pattern through the one driver: the monitor asks, a worker thread relearns,
-    the loop keeps stepping with the old model and swaps the new one in when it is ready."""
+    """Flight's pattern through the one driver: the monitor asks, a worker relearns (the
+    flight's is a process, a thread here), the loop keeps stepping with the old model and swaps
+    the new one in when it is ready."""
     c = load_tracker_config()
     tr = Tracker(LINE, paper(), c, model=model())  # type: ignore[arg-type]
     fly_line(tr, c.support_k + 2)
