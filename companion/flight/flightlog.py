@@ -91,6 +91,9 @@ def header_onset_s(meta: dict[str, str]) -> float | None:
 
 
 class FlightLog:
+    """The flight's CSV log, and in memory what the flight's result is computed from (the step
+    times, positions and relearns: the result never re-reads the file it wrote)."""
+
     def __init__(self, path: Path, meta: dict[str, str]) -> None:
         path.parent.mkdir(parents=True, exist_ok=True)
         self.path = path
@@ -101,6 +104,9 @@ class FlightLog:
         self._writer.writerow(COLUMNS)
         self._t0 = time.monotonic()
         self.rows = 0
+        self.t: list[float] = []  # s, the mission clock of each step
+        self.p: list[Array] = []  # m, the position received at each step (NED, mission frame)
+        self.relearns = 0  # relearned models installed
 
     def step(self, cmd: Command, p: Array, v: Array, *, relearned: bool, step_ms: float,
              late_ms: float, latency_ms: float, age_ms: float = 0.0,
@@ -115,6 +121,9 @@ class FlightLog:
             int(relearned), int(cmd.fallback), cmd.phase, f"{step_ms:.3f}", f"{late_ms:.3f}",
             f"{latency_ms:.3f}", f"{age_ms:.1f}", "" if fc_time_s is None else f"{fc_time_s:.3f}"])
         self.rows += 1
+        self.t.append(cmd.t)
+        self.p.append(np.array(p, dtype=float))
+        self.relearns += relearned
 
     def close(self) -> None:
         self._file.close()

@@ -340,7 +340,7 @@ async def _fly(cfg: FlightConfig, tracker: Tracker, method_name: FlyMethod,
 class _Flown:
     """What the offboard part of a flight that ended normally hands to its end."""
 
-    log: Path
+    log: FlightLog
     periods: list[float]
     end_action: str
     ended_by: str
@@ -426,7 +426,7 @@ async def _offboard(fc: FCLink, cfg: FlightConfig, tracker: Tracker, method_name
         raise Breach("failure", f"the flight log {path} failed: {exc}") from None
     # the whole process's CPU (MAVSDK's threads included, the relearn process not)
     cpu_share = (time.process_time() - cpu0) / max(time.monotonic() - wall0, 1e-9)
-    return _Flown(path, periods, end_action, ended_by, cpu_share)
+    return _Flown(flightlog, periods, end_action, ended_by, cpu_share)
 
 
 async def _mission(fc: FCLink, tracker: Tracker, flightlog: FlightLog, cfg: FlightConfig,
@@ -683,20 +683,18 @@ class Watchdog(threading.Thread):
             time.sleep(0.02)
 
 
-def _result(path: Path, tracker: Tracker, periods: list[float], method: FlyMethod,
+def _result(log: FlightLog, tracker: Tracker, periods: list[float], method: FlyMethod,
             scale: float) -> FlightResult:
-    from companion.flight.flightlog import read_log  # noqa: PLC0415 - small, only at the end
-
-    _, cols = read_log(path)
-    p = np.stack([cols["p_x"], cols["p_y"], cols["p_z"]], axis=1)
-    t = cols["t"]
+    """The flight's figures, from what its log kept in memory."""
+    p = np.array(log.p).reshape(-1, 3)
+    t = np.array(log.t)
     traj = tracker.trajectory
     ok = np.isfinite(p).all(axis=1)
-    dev = path_deviation(traj, p[ok])
-    track = tracking_error(traj, t[ok], p[ok])
+    dev = path_deviation(traj, p[ok]) if ok.any() else np.full(1, np.nan)
+    track = tracking_error(traj, t[ok], p[ok]) if ok.any() else np.full(1, np.nan)
     nominal = tracker.dt / scale  # the wall-clock period
     jitter = np.abs(np.array(periods) - nominal) if periods else np.zeros(1)
-    return FlightResult(path, 100 * float(dev.mean()), 100 * float(dev.max()),
-                        100 * float(track.mean()), int(np.nansum(cols["relearn"])), int(ok.sum()),
+    return FlightResult(log.path, 100 * float(dev.mean()), 100 * float(dev.max()),
+                        100 * float(track.mean()), log.relearns, int(ok.sum()),
                         1e3 * float(np.percentile(jitter, 99)), method,
                         1e3 * float(np.percentile(jitter, 50)))
