@@ -9,6 +9,8 @@ import pytest
 from mtcommon.data import params_dir
 from mtcommon.yamlio import ParamsError
 from sitl.fcparams import load_fc
+from sitl.mavlink.params import load_param_table
+from sitl.mavlink.simparams import CHANNEL_PARAMS, ESTIMATE_PARAMS, RAMP_PARAM, thrust_param
 from sitl.vehicle import load_vehicle
 
 
@@ -51,3 +53,17 @@ def test_broken_vehicle_files_are_refused_with_location(tmp_path: Path, old: str
 def test_unknown_names_list_what_exists() -> None:
     with pytest.raises(FileNotFoundError, match="available: hummingbird, x500"):
         load_vehicle("concorde")
+
+
+def test_every_sim_parameter_the_emulator_applies_is_in_the_served_table() -> None:
+    """simparams.py says what the SIM_* parameters mean; params/mavlink.yaml lists them (names,
+    ranges, units): each name it applies is served, in the unit its scaling assumes."""
+    table = load_param_table()
+    for p in CHANNEL_PARAMS:
+        assert p.degrees == (table.spec(p.name).unit == "deg"), p.name
+    for name in (*ESTIMATE_PARAMS, RAMP_PARAM, "SYS_FAILURE_EN",
+                 *(thrust_param(m) for m in (1, 2, 3, 4))):
+        assert name in table
+    served = {n for n in table if n.startswith("SIM_")}
+    applied = {p.name for p in CHANNEL_PARAMS} | set(ESTIMATE_PARAMS) | {RAMP_PARAM}
+    assert served - applied == {"SIM_BAT_DRAIN", "SIM_BAT_MIN_PCT"}  # the battery's (battery.py)

@@ -14,7 +14,6 @@ from dataclasses import dataclass
 import numpy as np
 from pymavlink.dialects.v20 import common as mav
 
-from sitl import layout as L
 from sitl.engine import Engine
 from sitl.engine.quat import yaw_of
 from sitl.mavlink.modes import NEEDS_RC, FlightMode
@@ -381,9 +380,3 @@ class Commander:
             self.emit(mav.MAV_SEVERITY_CRITICAL if level == 2 else mav.MAV_SEVERITY_WARNING,
                       "Critical battery level" if level == 2 else "Low battery level")
         self._battery_warned = level
-
-    def motor_failure(self, motor: int, off: bool, efficiency_when_ok: float) -> None:
-        """MAV_CMD_INJECT_FAILURE motor OFF/OK: the rotor's thrust channel steps to 0 or back."""
-        self.engine.set_channel(L.CH_THRUST + motor - 1, 0.0 if off else efficiency_when_ok)
-        self.emit(mav.MAV_SEVERITY_WARNING,
-                  f"Failure injection: motor {motor} {'off' if off else 'ok'}")

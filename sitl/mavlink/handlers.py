@@ -15,6 +15,7 @@ from sitl.mavlink.commander import ACCEPTED, DENIED, UNSUPPORTED, Commander
 from sitl.mavlink.modes import FlightMode
 from sitl.mavlink.navigator import Setpoint
 from sitl.mavlink.signing import is_signed
+from sitl.mavlink.simparams import inject_failure
 
 if TYPE_CHECKING:
     from sitl.mavlink.link import Link
@@ -177,20 +178,7 @@ class Dispatcher:
         return self._after_ack(link, name)
 
     def cmd_inject_failure(self, _link: Link, _msg: Any, p: list[float]) -> int:
-        if int(self.server.params["SYS_FAILURE_EN"]) != 1:
-            self.commander.emit(mav.MAV_SEVERITY_WARNING, "Failure injection disabled")
-            return DENIED
-        unit, kind, instance = p[0], p[1], p[2]
-        if unit != mav.FAILURE_UNIT_SYSTEM_MOTOR or kind not in (mav.FAILURE_TYPE_OK,
-                                                                 mav.FAILURE_TYPE_OFF):
-            return UNSUPPORTED
-        motors = [1, 2, 3, 4] if instance == 0 else [int(instance)] if instance in (1, 2, 3, 4) else []
-        if not motors:
-            return DENIED
-        for m in motors:
-            ok_value = self.server.params[f"SIM_THR_EFF{m}"]
-            self.commander.motor_failure(m, kind == mav.FAILURE_TYPE_OFF, ok_value)
-        return ACCEPTED
+        return inject_failure(self.server.params, self.server.engine, self.commander.emit, p)
 
     # ------------------------------------------------------------------ offboard
     def set_position_target(self, _link: Link, msg: Any) -> None:

@@ -9,16 +9,14 @@ import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
 
 import numpy as np
 from pymavlink.dialects.v20 import common as mav
 
-from sitl import layout as L
 from sitl.config import load_sim_config
 from sitl.engine import Engine
-from sitl.estimate import IDEAL, EstimateProfile, estimate_label, load_estimate, shipped_estimates
-from sitl.faults import Fault, Wind
+from sitl.estimate import IDEAL, EstimateProfile
+from sitl.faults import Fault
 from sitl.fcparams import load_fc
 from sitl.mavlink.commander import Commander
 from sitl.mavlink.handlers import Dispatcher
@@ -26,6 +24,7 @@ from sitl.mavlink.link import PARTNERS, Address, Link, Partner, open_socket
 from sitl.mavlink.linkdelay import LinkDelay
 from sitl.mavlink.params import load_param_table
 from sitl.mavlink.signing import SigningKey
+from sitl.mavlink.simparams import EstimateSwitch, bind_channels
 from sitl.mavlink.telemetry import STREAMABLE, StreamSchedule, Telemetry
 from sitl.mavlink.tlog import TlogWriter
 from sitl.mavlink.truthlog import TruthLog
@@ -33,15 +32,6 @@ from sitl.vehicle import load_vehicle
 
 log = logging.getLogger(__name__)
 
-# SIM_* parameter -> the engine fault channel it drives
-SIM_CHANNELS = {"SIM_THR_EFF1": L.CH_THRUST, "SIM_THR_EFF2": L.CH_THRUST + 1,
-                "SIM_THR_EFF3": L.CH_THRUST + 2, "SIM_THR_EFF4": L.CH_THRUST + 3,
-                "SIM_ROLL_BIAS": L.CH_ROLL_BIAS, "SIM_PITCH_BIAS": L.CH_PITCH_BIAS,
-                "SIM_WIND_N": L.CH_WIND, "SIM_WIND_E": L.CH_WIND + 1, "SIM_WIND_D": L.CH_WIND + 2,
-                "SIM_WIND_GUST": L.CH_GUST, "SIM_EST_BIAS_N": L.CH_EST_BIAS,
-                "SIM_EST_BIAS_E": L.CH_EST_BIAS + 1, "SIM_EST_BIAS_D": L.CH_EST_BIAS + 2}
-# PX4's board-rotation offsets are in degrees; the engine's channels in radians
-SENS_CHANNELS = {"SENS_BOARD_X_OFF": L.CH_BOARD_ROLL, "SENS_BOARD_Y_OFF": L.CH_BOARD_PITCH}
 _BEHIND_RESYNC_S = 0.5  # wall seconds behind schedule before the clock stops catching up
 # wall seconds the event loop ran late beyond its own schedule that mean the process stood still
 # (SIGSTOP, a frozen container, a debugger): as much as makes the clock resync, so exactly the
@@ -146,26 +136,17 @@ class SitlServer:
         self.engine.set_faults(o.faults)
         self.estimate_seed = o.instance if o.estimate_seed is None else o.estimate_seed
         self.engine.set_estimate(o.estimate, seed=self.estimate_seed)
-        if not any(isinstance(f, Wind) for f in o.faults):  # so SIM_WIND_GUST can switch gusts on
-            self.engine.state.gusts[0] = Wind(seed=o.instance).gust_shape()
         self.params.force("MAV_SYS_ID", self.system_id)
         self.params.force("BAT_N_CELLS", self.vehicle.battery_cells)
-        for name, ch in SIM_CHANNELS.items():  # a ground station reads the configured faults
-            self.params.force(name, float(self.engine.state.faults[0, ch, L.TARGET]))
-            self.params.on_change(name, self._sim_param_hook(ch))
-        for name, ch in SENS_CHANNELS.items():
-            self.params.force(name, math.degrees(float(self.engine.state.faults[0, ch, L.TARGET])))
-            self.params.on_change(name, self._sim_param_hook(ch, scale=math.pi / 180.0))
-        self.estimates = shipped_estimates()
-        if o.estimate.name in self.estimates:
-            self.params.force("SIM_EST_PROF", self.estimates.index(o.estimate.name))
+        bind_channels(self.params, self.engine, o.faults, seed=o.instance)
+        self.estimate_switch = EstimateSwitch(self.params, self.engine, self.estimate_seed,
+                                              self.statustext)
+        self.estimate_switch.show(o.estimate)
         for name, value in o.param_values:  # last: a start-up `param set` wins, hooks included
             reason = self.params.set(name, value)
             if reason is not None:
                 raise ValueError(f"--param {name}={value:g}: {reason}")
-        self.params.force("SIM_EST_DELAY", o.estimate.delay_s)
-        self.params.on_change("SIM_EST_PROF", self._estimate_hook)
-        self.params.on_change("SIM_EST_DELAY", self._estimate_hook)
+        self.estimate_switch.bind(o.estimate)
         self.commander = Commander(self.engine, self.params, self.statustext,
                                    self.config.land_detect_s, self.config.home.altitude_m)
         self.telemetry = Telemetry(self.engine, self.commander, self.config, self.vehicle,
@@ -183,25 +164,6 @@ class SitlServer:
         self.paced_from: tuple[float, float] | None = None  # (loop time, simulated time)
         self.paced_until: tuple[float, float] | None = None  # the same when pacing stopped
         self.started_wall: float | None = None
-
-    def _sim_param_hook(self, channel: int, scale: float = 1.0) -> Any:
-        def hook(value: float) -> None:
-            self.engine.set_channel(channel, value * scale, self.params["SIM_FLT_RAMP"])
-            log.info("fault channel %d -> %g", channel, value * scale)
-        return hook
-
-    def _estimate_hook(self, _value: float) -> None:
-        """SIM_EST_PROF (a shipped profile's index) or SIM_EST_DELAY (s) changed: the estimator
-        switches at once, its noise stream continuing from the same seed."""
-        index = int(self.params["SIM_EST_PROF"])
-        if not 0 <= index < len(self.estimates):
-            log.warning("SIM_EST_PROF %d: no such profile (0..%d)", index, len(self.estimates) - 1)
-            return
-        profile = load_estimate(self.estimates[index]).with_delay(
-            float(self.params["SIM_EST_DELAY"]))
-        self.engine.set_estimate(profile, seed=self.estimate_seed)
-        self.statustext(6, f"estimate {estimate_label(profile)}")
-        log.info("estimate -> %s", estimate_label(profile))
 
     # ------------------------------------------------------------------ helpers for handlers
     def message_name(self, msg_id: float) -> str | None:
