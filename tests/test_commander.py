@@ -6,13 +6,18 @@ import math
 
 import numpy as np
 import pytest
+from pymavlink.dialects.v20 import common as mav
 
 from sitl.faults import ThrustLoss
+from sitl.mavlink import battery
+from sitl.mavlink.battery import Battery
 from sitl.mavlink.commander import ACCEPTED, DENIED, REJECTED
 from sitl.mavlink.modes import FlightMode
 from sitl.mavlink.navigator import Setpoint
+from sitl.mavlink.params import load_param_table
 from sitl.mavlink.server import ServerOptions, SitlServer
 from sitl.mavlink.telemetry import STREAMABLE
+from sitl.vehicle import load_vehicle
 
 
 class Sim:
@@ -240,3 +245,28 @@ def test_sys_status_reports_the_fence_healthy_until_a_breach() -> None:
     sim.run(6.0, offboard=out)
     assert "Geofence violated" in sim.texts
     assert not sim.server.telemetry.sys_status().onboard_control_sensors_health & bit
+
+
+def test_battery_drains_while_armed_down_to_its_floor_and_counts_the_charge_drawn() -> None:
+    params = load_param_table()
+    params.set("SIM_BAT_DRAIN", 10.0)
+    params.set("SIM_BAT_MIN_PCT", 40.0)
+    b = Battery(params, load_vehicle("hummingbird"), t=0.0)
+    b.drain(1.0, armed=False)
+    assert b.remaining == 1.0
+    b.drain(1.0, armed=True)
+    assert b.remaining == pytest.approx(0.9)
+    b.drain(100.0, armed=True)
+    assert b.remaining == 0.4
+    assert b.level == battery.OK
+    params.set("BAT_LOW_THR", 0.5)
+    assert b.level == battery.LOW
+    params.set("BAT_CRIT_THR", 0.5)
+    assert b.level == battery.CRITICAL
+    assert b.charge_state == mav.MAV_BATTERY_CHARGE_STATE_CRITICAL
+    volts, amps = b.electrics(3.6, armed=True, mean_motor_command=b.vehicle.hover_thrust)
+    assert volts == pytest.approx(b.vehicle.battery_cells * 3.78)
+    assert amps > 0
+    assert b.consumed_mah == pytest.approx(amps)
+    assert b.electrics(7.2, armed=False, mean_motor_command=0.5)[1] == 0.0
+    assert b.consumed_mah == pytest.approx(amps)

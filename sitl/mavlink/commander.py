@@ -16,6 +16,7 @@ from pymavlink.dialects.v20 import common as mav
 
 from sitl.engine import Engine
 from sitl.engine.quat import yaw_of
+from sitl.mavlink.battery import CRITICAL, Battery
 from sitl.mavlink.modes import NEEDS_RC, FlightMode
 from sitl.mavlink.navigator import Hold, Land, Return, Setpoint, Takeoff, Task
 from sitl.mavlink.params import ParamTable
@@ -58,7 +59,7 @@ class Commander:
         self.failsafe = False
         self.home = np.array(engine.position[0])
         self.home_changed = True
-        self.battery = 1.0  # remaining fraction
+        self.battery = Battery(params, engine.vehicle, engine.t)
         self.offboard: OffboardSetpoint | None = None
         self._task: Task | None = None
         self._landed_for = 0.0
@@ -120,7 +121,7 @@ class Commander:
             return "estimator not ready"
         if not self.landed:
             return "vehicle not landed"
-        if self.battery < self.params["BAT_CRIT_THR"]:
+        if self.battery.level == CRITICAL:
             return "battery critically low"
         if self._outside_fence(self.engine.sensed_position[0]):
             return "vehicle outside the geofence"
@@ -371,12 +372,9 @@ class Commander:
         self._fence_breached = breached
 
     def _battery(self, dt: float) -> None:
-        floor = self.params["SIM_BAT_MIN_PCT"] / 100.0
-        if self.armed and self.battery > floor:  # drains while armed, down to the floor
-            self.battery = max(floor, self.battery - dt / self.params["SIM_BAT_DRAIN"])
-        level = 2 if self.battery < self.params["BAT_CRIT_THR"] else (
-            1 if self.battery < self.params["BAT_LOW_THR"] else 0)
+        self.battery.drain(dt, self.armed)
+        level = self.battery.level
         if level > self._battery_warned:
-            self.emit(mav.MAV_SEVERITY_CRITICAL if level == 2 else mav.MAV_SEVERITY_WARNING,
-                      "Critical battery level" if level == 2 else "Low battery level")
+            self.emit(mav.MAV_SEVERITY_CRITICAL if level == CRITICAL else mav.MAV_SEVERITY_WARNING,
+                      "Critical battery level" if level == CRITICAL else "Low battery level")
         self._battery_warned = level

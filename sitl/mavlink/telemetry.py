@@ -34,7 +34,6 @@ _CAPABILITIES = (mav.MAV_PROTOCOL_CAPABILITY_MISSION_FLOAT | mav.MAV_PROTOCOL_CA
                  | mav.MAV_PROTOCOL_CAPABILITY_MISSION_INT | mav.MAV_PROTOCOL_CAPABILITY_COMMAND_INT
                  | mav.MAV_PROTOCOL_CAPABILITY_SET_POSITION_TARGET_LOCAL_NED
                  | mav.MAV_PROTOCOL_CAPABILITY_MAVLINK2)
-_HOVER_POWER_W_PER_KG = 170.0  # typical multirotor hover power; the current is indicative only
 
 
 def _sw_version() -> int:
@@ -61,8 +60,6 @@ class Telemetry:
         self.config = config
         self.vehicle = vehicle
         self.instance = instance
-        self.consumed_mah = 0.0
-        self._last_t = engine.t
         self.builders: Mapping[str, Callable[[], Any]] = {
             "HEARTBEAT": self.heartbeat, "SYS_STATUS": self.sys_status,
             "EXTENDED_SYS_STATE": self.extended_sys_state,
@@ -108,16 +105,9 @@ class Telemetry:
         return float(r), float(p), float(y)
 
     def _battery_electrics(self) -> tuple[float, float]:
-        """Pack voltage (V) and current (A) from the charge and the thrust being produced."""
-        cells = self.vehicle.battery_cells
-        volts = cells * (3.5 + 0.7 * self.commander.battery)
-        rel = float(np.mean(self.engine.motor_commands[0])) / self.vehicle.hover_thrust
-        watts = _HOVER_POWER_W_PER_KG * self.vehicle.mass * max(rel, 0.0) ** 1.5
-        amps = watts / volts if self.commander.armed else 0.0
-        t = self.engine.t
-        self.consumed_mah += amps * max(0.0, t - self._last_t) / 3.6
-        self._last_t = t
-        return volts, amps
+        """Pack voltage (V) and current (A) now (battery.py)."""
+        return self.commander.battery.electrics(self.engine.t, self.commander.armed,
+                                                float(np.mean(self.engine.motor_commands[0])))
 
     # ------------------------------------------------------------------ messages
     def heartbeat(self) -> Any:
@@ -139,7 +129,7 @@ class Telemetry:
         if not self.commander.fence_breached:
             health |= mav.MAV_SYS_STATUS_GEOFENCE
         return mav.MAVLink_sys_status_message(present, present, health, 100, int(volts * 1000),
-                                              int(amps * 100), int(self.commander.battery * 100),
+                                              int(amps * 100), int(self.commander.battery.remaining * 100),
                                               0, 0, 0, 0, 0, 0)
 
     def extended_sys_state(self) -> Any:
@@ -222,13 +212,11 @@ class Telemetry:
         cells = min(self.vehicle.battery_cells, 10)
         cell_mv = int(volts / self.vehicle.battery_cells * 1000)
         voltages = [cell_mv] * cells + [0xFFFF] * (10 - cells)
-        b = self.commander.battery
-        state = (mav.MAV_BATTERY_CHARGE_STATE_CRITICAL if b < self.commander.params["BAT_CRIT_THR"]
-                 else mav.MAV_BATTERY_CHARGE_STATE_LOW if b < self.commander.params["BAT_LOW_THR"]
-                 else mav.MAV_BATTERY_CHARGE_STATE_OK)
+        battery = self.commander.battery
         return mav.MAVLink_battery_status_message(
             0, mav.MAV_BATTERY_FUNCTION_ALL, mav.MAV_BATTERY_TYPE_LIPO, 0x7FFF, voltages,
-            int(amps * 100), int(self.consumed_mah), -1, int(b * 100), 0, state, [0, 0, 0, 0], 0, 0)
+            int(amps * 100), int(battery.consumed_mah), -1, int(battery.remaining * 100), 0,
+            battery.charge_state, [0, 0, 0, 0], 0, 0)
 
     def home_position(self) -> Any:
         x, y, z = (float(c) for c in self.commander.home)
