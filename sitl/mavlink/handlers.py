@@ -5,21 +5,23 @@ from __future__ import annotations
 import logging
 import math
 from collections.abc import Callable
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, Protocol
 
 import numpy as np
 from pymavlink.dialects.v20 import common as mav
 
+from sitl.engine import Engine
 from sitl.mavlink.codec import decode_param, encode_param, param_id
 from sitl.mavlink.commander import ACCEPTED, DENIED, UNSUPPORTED, Commander
 from sitl.mavlink.modes import FlightMode
 from sitl.mavlink.navigator import Setpoint
+from sitl.mavlink.params import ParamTable
 from sitl.mavlink.signing import is_signed
 from sitl.mavlink.simparams import inject_failure
+from sitl.mavlink.telemetry import Telemetry
 
 if TYPE_CHECKING:
     from sitl.mavlink.link import Link
-    from sitl.mavlink.server import SitlServer
 
 log = logging.getLogger(__name__)
 
@@ -69,10 +71,32 @@ def _t3(v: np.ndarray) -> tuple[float, float, float]:
     return (float(v[0]), float(v[1]), float(v[2]))
 
 
+class Autopilot(Protocol):
+    """What the Dispatcher uses of the server (SitlServer): the vehicle's parts, read-only,
+    and two helpers."""
+
+    @property
+    def system_id(self) -> int: ...
+    @property
+    def commander(self) -> Commander: ...
+    @property
+    def engine(self) -> Engine: ...  # simulated time, the sensed position
+    @property
+    def params(self) -> ParamTable: ...
+    @property
+    def telemetry(self) -> Telemetry: ...  # its builders: what can be streamed or requested
+
+    def message_name(self, msg_id: float) -> str | None:
+        """The MAVLink message with this id, if any."""
+
+    def send_now(self, link: Link, name: str) -> None:
+        """Build message `name` now and send it on `link`."""
+
+
 class Dispatcher:
     """Routes each message addressed to this autopilot; answers on the link it came from."""
 
-    def __init__(self, server: SitlServer) -> None:
+    def __init__(self, server: Autopilot) -> None:
         self.server = server
         self.commander: Commander = server.commander
         self.ignored: dict[str, int] = {}
