@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import itertools
+import os
 import time
 from collections.abc import Iterator
 from contextlib import contextmanager
@@ -17,8 +18,15 @@ __all__ = ["SitlProcess", "sitl_process"]
 # the timeout itself passes its own --param COM_OF_LOSS_T.
 OFFBOARD_LOSS_WALL_S = 1.0
 
-# Instances 1..9 rotate so that consecutive tests never reuse a port still held by a slow stop.
-_instances = itertools.cycle(range(1, 10))
+# Instances rotate so that consecutive tests never reuse a port still held by a slow stop. Under
+# pytest-xdist (scripts/test runs two workers, file by file) each worker has its own range, away
+# from every instance a test names itself (12-15, 30, 40-51, 59-66, 77; 9 is PX4 SIH's) and from
+# their i +/- 40 (PX4's ports give instance i + 40 the MAVSDK port of instance i's offboard link).
+_WORKER = os.environ.get("PYTEST_XDIST_WORKER", "gw0")
+_FIRST = {"gw0": 1, "gw1": 201}.get(_WORKER, 1)
+if _WORKER not in ("gw0", "gw1"):
+    raise RuntimeError(f"tests/support: instance ranges for two xdist workers, not {_WORKER}")
+_instances = itertools.cycle(range(_FIRST, _FIRST + 8))
 
 
 @contextmanager

@@ -26,6 +26,7 @@ vehicles:
 FIRST = 21  # away from the instances the other flight tests rotate through (1..9)
 
 
+@pytest.mark.serial  # four real-time pairs whose pace it measures: nothing else beside them
 async def test_a_fleet_of_four_flies_its_missions_to_completion(tmp_path: Path) -> None:
     faults = tmp_path / "faults.yaml"
     faults.write_text(FAULTS)

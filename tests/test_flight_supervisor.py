@@ -34,7 +34,7 @@ from companion.tracker import Command, Tracker
 from sitl.mavlink.modes import FlightMode
 from tests.broker import listening, mosquitto
 from tests.mavclient import MavClient
-from tests.support import sitl_process
+from tests.support import OFFBOARD_LOSS_WALL_S, sitl_process
 
 pytestmark = pytest.mark.mavlink
 ROOT = Path(__file__).resolve().parents[1]
@@ -390,6 +390,11 @@ def test_kill_9_of_the_companion_leaves_no_process_behind(tmp_path: Path) -> Non
         while any(alive(p) for p in below) and time.monotonic() < deadline:
             time.sleep(0.1)
         left = {p: kinds[p] for p in below if alive(p)}
+        # the autopilot's offboard-loss failsafe takes over after COM_OF_LOSS_T (1 wall s here)
+        deadline = time.monotonic() + OFFBOARD_LOSS_WALL_S + 5.0
         mode, _ = sitl_mode(sitl)
+        while mode == FlightMode.OFFBOARD and time.monotonic() < deadline:
+            time.sleep(0.2)
+            mode, _ = sitl_mode(sitl)
     assert left == {}, left
-    assert mode != FlightMode.OFFBOARD  # the autopilot's offboard-loss failsafe took over
+    assert mode != FlightMode.OFFBOARD

@@ -22,6 +22,7 @@ SLALOM = ROOT / "missions" / "paper-slalom.yaml"
 WEAK_ROTOR = "rotor 3 at 70 %, set before take-off"
 
 
+@pytest.mark.serial  # PX4 SIH flies in real time: alone, not beside another worker's flights
 def test_best_beats_uncorrected_on_px4_with_a_weak_rotor_on_truth() -> None:
     """Rotor 3 at 70 % (CA_ROTOR2_CT scaled by 1/0.7: the allocator over-estimates it, which to
     the controller is a rotor at 70 %), set before take-off, RTK-grade GNSS."""
