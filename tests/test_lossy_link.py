@@ -196,3 +196,42 @@ async def test_an_arm_whose_answer_is_lost_is_not_taken_for_a_refusal(tmp_path: 
     assert ended.value.kind == "takeoff"  # the take-off failed: Land commanded (exit 8)
     assert "arm refused: TIMEOUT" in str(ended.value)
     assert not armed, mode  # landed and disarmed
+
+
+def heartbeat(data: bytes) -> bool:
+    """A MAVLink 2 HEARTBEAT (0)."""
+    return len(data) >= 10 and data[0] == 0xFD and int.from_bytes(data[7:10], "little") == 0
+
+
+async def test_an_unanswered_arm_no_heartbeat_showed_armed_is_disarmed_to_make_sure(
+        tmp_path: Path) -> None:
+    """The arm's COMMAND_ACKs lost and, from then on for 5.5 s, every HEARTBEAT too (MAVSDK's
+    2 s of retries, then the companion's 3 s look for the armed flag): the companion cannot tell
+    whether the vehicle armed. It armed. Refusing and walking away left it armed in Hold (CI, 60 %
+    loss); the companion disarms to make sure, which on the ground is safe either way."""
+    lost_from: list[float] = []
+
+    def drop(data: bytes) -> bool:
+        since = time.monotonic() - lost_from[0] if lost_from else 0.0
+        if arm_ack(data) and since < 2.5:  # the arm's (and its retries'), not the later disarm's
+            lost_from.append(time.monotonic())
+            return True
+        return bool(lost_from) and heartbeat(data) and since < 5.5
+
+    with sitl_process(speed=SPEED, instance=INSTANCE, mavsdk_port=RELAY_IN) as sitl:
+        relay = LossyRelay(sitl.offboard_port, 0.0, 0.0, drop=drop)
+        relay.start()
+        cfg = FlightConfig(url=f"udpin://0.0.0.0:{MAVSDK_PORT}", mission=load_mission(SLALOM),
+                           method="none", log_dir=tmp_path, time_scale=SPEED)
+        try:
+            with pytest.raises(FlightError) as refused:
+                await fly(cfg)
+            mode, armed = sitl_mode(sitl)
+        finally:
+            relay.stop.set()
+            relay.join(timeout=5.0)
+    print(f"{refused.value}; SITL after: {mode}, armed {armed}; {relay.dropped} dropped")
+    assert lost_from  # the arm was asked and its answer lost
+    assert "arm refused: TIMEOUT" in str(refused.value)
+    assert "disarmed to make sure" in str(refused.value)
+    assert not armed, mode

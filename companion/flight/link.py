@@ -37,6 +37,7 @@ from companion.flight.clock import AutopilotClock
 Array = npt.NDArray[np.float64]
 log = logging.getLogger("companion.link")
 ARMED_CHECK_S = 3.0  # wall s: three HEARTBEATs, for the armed flag after an unanswered arm
+DISARM_SURE_S = 10.0  # wall s a disarm is asked for after an unanswered arm not seen armed
 _JSON_MAX = 4096  # bytes: a MAVLink message's fields as JSON are far smaller; more is not one
 # STATUSTEXT severities that explain a refusal or a failsafe (MAVSDK's StatusTextType names)
 _SEVERE = frozenset({"EMERGENCY", "ALERT", "CRITICAL", "ERROR", "WARNING"})
@@ -328,6 +329,9 @@ class FCLink:
                 with contextlib.suppress(LinkError):
                     await self.wait_until("armed", lambda: self.cells.armed, ARMED_CHECK_S)
                 self.armed_by_us = self.cells.armed
+                if not self.armed_by_us:  # the HEARTBEATs may have been lost too (CI, 60 %)
+                    sure = await self._disarm_to_make_sure()
+                    raise LinkError(f"{exc}; {sure}", unanswered=True) from None
             raise
         self.armed_by_us = True
         self.activity = "takeoff"
@@ -335,6 +339,24 @@ class FCLink:
         await self.wait_until(f"the take-off to {altitude_m:.1f} m above home",
                               lambda: abs(-self.cells.position[2] - altitude_m) < 0.15,
                               timeout_s)
+
+    async def _disarm_to_make_sure(self) -> str:
+        """After an unanswered arm that no HEARTBEAT showed armed: the vehicle is on the ground,
+        armed or not, and a disarm is safe either way (PX4 accepts it when already disarmed).
+        Asked until one is answered or DISARM_SURE_S pass; what happened, in words."""
+        assert self.action is not None
+        deadline = time.monotonic() + DISARM_SURE_S
+        while time.monotonic() < deadline:
+            try:
+                await self._request("disarm", self.action.disarm(), 3.0)
+            except LinkError as exc:
+                if not exc.unanswered:
+                    return f"a disarm to make sure was refused ({exc})"
+                continue
+            return "disarmed to make sure (the autopilot confirmed)"
+        log.warning("no answer to a disarm within %.0f s after an unanswered arm", DISARM_SURE_S)
+        return (f"a disarm to make sure went unanswered for {DISARM_SURE_S:.0f} s (PX4 disarms "
+                f"by itself after COM_DISARM_PRFLT)")
 
     async def set_home_at_rest(self, duration_s: float = 0.5) -> None:
         """The mission frame's origin: the mean local position over `duration_s` (wall) at rest,
