@@ -51,8 +51,16 @@ fi
 
 echo "== wheels (built on the host: pip inside a build would not trust the host's CA)"
 "$VENV/bin/python" - <<'PY'
-import tomllib, pathlib
-deps = tomllib.loads(pathlib.Path("pyproject.toml").read_text())["project"]["dependencies"]
+import re, tomllib, pathlib
+project = tomllib.loads(pathlib.Path("pyproject.toml").read_text())
+deps = project["project"]["dependencies"]
+def name(spec: str) -> str:
+    return re.split(r"[<>=!~ \[;]", spec, maxsplit=1)[0].lower()
+for image, wanted in project["tool"]["meta-tracking"]["images"].items():
+    chosen = [d for d in deps if name(d) in wanted]
+    missing = set(wanted) - {name(d) for d in chosen}
+    assert not missing, f"images.{image}: {sorted(missing)} are not in dependencies"
+    pathlib.Path(f"docker/requirements-{image}.txt").write_text("\n".join(chosen) + "\n")
 pathlib.Path("docker/requirements.txt").write_text("\n".join(deps) + "\n")
 PY
 "$VENV/bin/python" -m pip wheel --quiet --disable-pip-version-check -w docker/wheels \
@@ -65,10 +73,20 @@ for name in sitl companion; do
 done
 podman build --pull=never -q -t localhost/meta-tracking-mosquitto:latest \
   -f docker/mosquitto.Dockerfile . >/dev/null
-if podman run --rm --entrypoint python localhost/meta-tracking-companion:latest \
-     -c "import torch" 2>/dev/null; then
-  echo "the flight image must not carry torch" >&2; exit 1
-fi
+# each image carries only its part: no torch, emulator or figures in the flight image, no
+# companion or learning in the SITL's
+for check in "companion:torch" "companion:sitl" "companion:matplotlib" "sitl:companion" \
+             "sitl:sklearn" "sitl:mavsdk"; do
+  image=${check%%:*} module=${check#*:}
+  if podman run --rm --entrypoint python "localhost/meta-tracking-$image:latest" \
+       -c "import $module" 2>/dev/null; then
+    echo "the $image image must not carry $module" >&2; exit 1
+  fi
+done
+for name in sitl companion; do
+  echo "image meta-tracking-$name: $(podman image inspect --format '{{.Size}}' \
+    "localhost/meta-tracking-$name:latest" | awk '{ printf "%.0f MB", $1 / 1e6 }')"
+done
 
 echo "== health check and SIGTERM (sitl image)"
 cid=$(podman run -d localhost/meta-tracking-sitl:latest)

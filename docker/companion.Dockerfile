@@ -2,18 +2,17 @@
 ARG BASE=python:3.11-slim
 FROM ${BASE}
 WORKDIR /app
-COPY docker/wheels /wheels
-COPY docker/requirements.txt /app/docker/requirements.txt
-RUN pip install --no-cache-dir --no-index --find-links /wheels -r /app/docker/requirements.txt \
-    && rm -rf /wheels
+COPY docker/requirements-companion.txt /app/docker/requirements.txt
+# the wheels mounted for the install only: copied in, they would stay in a layer of the image
+RUN --mount=type=bind,source=docker/wheels,target=/wheels \
+    pip install --no-cache-dir --no-index --find-links /wheels -r /app/docker/requirements.txt
 COPY companion /app/companion
-# The shared YAML reader and data locator (mtcommon); the flight path still imports sitl's fault
-# names and layout (sitl.faults, sitl.layout: numpy and PyYAML only).
+# the shared YAML reader and data locator; not sitl/: the flight imports none of it
+# (tests/test_layers.py)
 COPY mtcommon /app/mtcommon
-COPY sitl /app/sitl
 COPY params /app/params
 COPY missions /app/missions
-ENV PYTHONPATH=/app NUMBA_CACHE_DIR=/tmp/numba MPLCONFIGDIR=/tmp/matplotlib
+ENV PYTHONPATH=/app NUMBA_CACHE_DIR=/tmp/numba
 RUN python -c "from companion.trajectory import through; import numpy as np; \
     through(np.array([[0, 0, -1], [1, 0, -1.0]]), speeds=1.0).closest(np.zeros(3), 0.0, 1.0)"
 ENTRYPOINT ["python", "-m", "companion"]

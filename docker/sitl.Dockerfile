@@ -2,10 +2,10 @@
 ARG BASE=python:3.11-slim
 FROM ${BASE}
 WORKDIR /app
-COPY docker/wheels /wheels
-COPY docker/requirements.txt /app/docker/requirements.txt
-RUN pip install --no-cache-dir --no-index --find-links /wheels -r /app/docker/requirements.txt \
-    && rm -rf /wheels
+COPY docker/requirements-sitl.txt /app/docker/requirements.txt
+# the wheels mounted for the install only: copied in, they would stay in a layer of the image
+RUN --mount=type=bind,source=docker/wheels,target=/wheels \
+    pip install --no-cache-dir --no-index --find-links /wheels -r /app/docker/requirements.txt
 COPY mtcommon /app/mtcommon
 COPY sitl /app/sitl
 COPY params /app/params
