@@ -10,7 +10,8 @@ import select
 import socket
 import threading
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
 from pathlib import Path
 
 import pytest
@@ -19,7 +20,7 @@ from companion.flight.fly import FlightConfig, FlightEnded, FlightError, fly
 from companion.flight.supervisor import ENDINGS
 from companion.mission import load_mission
 from sitl.mavlink.modes import FlightMode
-from tests.support import sitl_process
+from tests.support import SitlProcess, sitl_process
 from tests.test_flight_supervisor import SLALOM, sitl_mode
 
 INSTANCE = 49
@@ -163,6 +164,22 @@ async def test_a_hostile_flood_while_flying_completes_close_to_clean_or_ends_in_
         assert ENDINGS[kind].action == "hold", (kind, reason)
 
 
+@contextmanager
+def dropping(drop: Callable[[bytes], bool], log_dir: Path) -> Iterator[
+        tuple[SitlProcess, LossyRelay, FlightConfig]]:
+    """A SITL behind a relay that loses nothing but what `drop` picks, and the flight's config."""
+    with sitl_process(speed=SPEED, instance=INSTANCE, mavsdk_port=RELAY_IN) as sitl:
+        relay = LossyRelay(sitl.offboard_port, 0.0, 0.0, drop=drop)
+        relay.start()
+        cfg = FlightConfig(url=f"udpin://0.0.0.0:{MAVSDK_PORT}", mission=load_mission(SLALOM),
+                           method="none", log_dir=log_dir, time_scale=SPEED)
+        try:
+            yield sitl, relay, cfg
+        finally:
+            relay.stop.set()
+            relay.join(timeout=5.0)
+
+
 def arm_ack(data: bytes) -> bool:
     """A MAVLink 2 COMMAND_ACK (77) for MAV_CMD_COMPONENT_ARM_DISARM (400)."""
     if len(data) < 12 or data[0] != 0xFD:
@@ -176,22 +193,14 @@ async def test_an_arm_whose_answer_is_lost_is_not_taken_for_a_refusal(tmp_path: 
     autopilot armed. Taken for a refusal, the companion walked away from an armed vehicle
     ("refusing to take off: arm refused: TIMEOUT", the SITL armed in Hold, seen in CI with
     60 % loss); the HEARTBEAT's armed flag decides, and an armed vehicle is landed."""
-    with sitl_process(speed=SPEED, instance=INSTANCE, mavsdk_port=RELAY_IN) as sitl:
-        relay = LossyRelay(sitl.offboard_port, 0.0, 0.0, drop=arm_ack)
-        relay.start()
-        cfg = FlightConfig(url=f"udpin://0.0.0.0:{MAVSDK_PORT}", mission=load_mission(SLALOM),
-                           method="none", log_dir=tmp_path, time_scale=SPEED)
-        try:
-            with pytest.raises(FlightEnded) as ended:
-                await fly(cfg)
-            assert relay.dropped >= 1  # the acks, and nothing else
-            for _ in range(20):  # HEARTBEATs at 1 Hz: the Land's touchdown and disarm
-                mode, armed = sitl_mode(sitl)
-                if not armed:
-                    break
-        finally:
-            relay.stop.set()
-            relay.join(timeout=5.0)
+    with dropping(arm_ack, tmp_path) as (sitl, relay, cfg):
+        with pytest.raises(FlightEnded) as ended:
+            await fly(cfg)
+        assert relay.dropped >= 1  # the acks, and nothing else
+        for _ in range(20):  # HEARTBEATs at 1 Hz: the Land's touchdown and disarm
+            mode, armed = sitl_mode(sitl)
+            if not armed:
+                break
     print(f"{ended.value.kind}: {ended.value}; SITL after: {mode}, armed {armed}")
     assert ended.value.kind == "takeoff"  # the take-off failed: Land commanded (exit 8)
     assert "arm refused: TIMEOUT" in str(ended.value)
@@ -218,18 +227,10 @@ async def test_an_unanswered_arm_no_heartbeat_showed_armed_is_disarmed_to_make_s
             return True
         return bool(lost_from) and heartbeat(data) and since < 5.5
 
-    with sitl_process(speed=SPEED, instance=INSTANCE, mavsdk_port=RELAY_IN) as sitl:
-        relay = LossyRelay(sitl.offboard_port, 0.0, 0.0, drop=drop)
-        relay.start()
-        cfg = FlightConfig(url=f"udpin://0.0.0.0:{MAVSDK_PORT}", mission=load_mission(SLALOM),
-                           method="none", log_dir=tmp_path, time_scale=SPEED)
-        try:
-            with pytest.raises(FlightError) as refused:
-                await fly(cfg)
-            mode, armed = sitl_mode(sitl)
-        finally:
-            relay.stop.set()
-            relay.join(timeout=5.0)
+    with dropping(drop, tmp_path) as (sitl, relay, cfg):
+        with pytest.raises(FlightError) as refused:
+            await fly(cfg)
+        mode, armed = sitl_mode(sitl)
     print(f"{refused.value}; SITL after: {mode}, armed {armed}; {relay.dropped} dropped")
     assert lost_from  # the arm was asked and its answer lost
     assert "arm refused: TIMEOUT" in str(refused.value)
