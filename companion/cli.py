@@ -13,7 +13,13 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 from companion.modes import METHOD_CHOICES
-from mtcommon.argparsing import HelpFormatter, RawDescriptionHelpFormatter, add_deprecated, add_version
+from mtcommon.argparsing import (
+    HelpFormatter,
+    RawDescriptionHelpFormatter,
+    add_deprecated,
+    add_version,
+    check_required,
+)
 from mtcommon.yamlio import FileError
 
 if TYPE_CHECKING:
@@ -48,12 +54,15 @@ def build_parser() -> argparse.ArgumentParser:
 
 def _add_dataset(sub: Any) -> None:
     d = _parser(sub, "dataset", help="fly training references under training faults (SITL batch)")
-    d.add_argument("--faults", type=Path, required=True,
+    d.add_argument("--spec", type=Path, required=True,
                    help="a dataset spec: tasks (faults) and trajectories: a shipped one's name "
                    "(params/datasets/: paper-table1, broad, ...) or a file")
+    add_deprecated(d, "--faults", "--spec")
     d.add_argument("--out", type=Path, required=True, help="dataset directory to write")
     d.add_argument("--fc", help="override the spec's flight-controller profile (px4, pd)")
-    d.add_argument("--vehicle", help="override the spec's vehicle")
+    d.add_argument("--airframe", help="override the spec's airframe (hummingbird, x500, a file), "
+                   "as `sitl run --airframe`")
+    add_deprecated(d, "--vehicle", "--airframe")
     d.add_argument("--seed", type=int, help="override the spec's seed")
 
 
@@ -79,7 +88,8 @@ def _add_predict_report(sub: Any) -> None:
     r.add_argument("--iterations", type=int, help="override params/learning.yaml")
     r.add_argument("--out", type=Path, default=Path("out/prediction"),
                    help="directory of prediction.md and prediction.json")
-    r.add_argument("--scenarios", help="comma-separated scenario names (default: F1*, F2*, bias-0.14)")
+    r.add_argument("--only", help="comma-separated scenario names (default: F1*, F2*, bias-0.14)")
+    add_deprecated(r, "--scenarios", "--only")
 
 
 def _add_eval(sub: Any) -> None:
@@ -171,7 +181,9 @@ def _add_fly(sub: Any) -> None:
     add_deprecated(f, "--fc-profile", "--fc")
     f.add_argument("--log", type=Path, default=Path("logs"), help="flight log directory")
     f.add_argument("--vehicle", default="vehicle", help="vehicle name for the log")
-    f.add_argument("--fault", default="none", help="fault label for the log's name")
+    f.add_argument("--fault-label", default="none",
+                   help="a label for the log's name (the faults themselves are the SITL's --fault)")
+    add_deprecated(f, "--fault", "--fault-label")
     f.add_argument("--speed", type=float, default=1.0,
                    help="simulated seconds per wall second, the SITL's --speed (1: real time)")
     add_deprecated(f, "--time-scale", "--speed")
@@ -276,8 +288,8 @@ def _dataset(args: argparse.Namespace) -> int:
     from companion.learning.dataset import generate, load_spec
     from mtcommon.data import resolve
 
-    spec = load_spec(resolve("datasets", args.faults))
-    ds = generate(spec, fc=args.fc, vehicle=args.vehicle, seed=args.seed)
+    spec = load_spec(resolve("datasets", args.spec))
+    ds = generate(spec, fc=args.fc, vehicle=args.airframe, seed=args.seed)
     ds.save(args.out)
     print(f"companion: dataset {spec.name}: {len(spec.tasks)} tasks, {ds.n_flights} flights, "
           f"{ds.meta['simulated_s']:.0f} simulated s, fc {ds.meta['fc']} -> {args.out}")
@@ -315,7 +327,7 @@ def _report(args: argparse.Namespace) -> int:
     ds = load_dataset(args.data)
     rows = prediction_report(ds, load_learning_config(), feature_sets=args.features.split(","),
                              iterations=args.iterations,
-                             scenarios=args.scenarios.split(",") if args.scenarios else None,
+                             scenarios=args.only.split(",") if args.only else None,
                              progress=sys.stderr.isatty())
     write_report(rows, args.out)
     print(markdown(rows))
@@ -481,7 +493,7 @@ def _fly(args: argparse.Namespace) -> int:
     mqtt = _mqtt_config(args, commands=args.mqtt_commands) if args.mqtt else None
     cfg = FlightConfig(url=args.url, mission=mission, method=args.method, model=args.model,
                        fc_profile=args.fc, log_dir=args.log, vehicle=args.vehicle,
-                       fault=args.fault, time_scale=args.speed,
+                       fault=args.fault_label, time_scale=args.speed,
                        allow_uncorrected=args.allow_uncorrected, mqtt=mqtt,
                        airframe=args.airframe, corridor_m=args.corridor_m)
     if args.corridor_m is not None and not 0.1 <= args.corridor_m <= 100.0:
@@ -636,7 +648,9 @@ def _px4_compare(args: argparse.Namespace) -> int:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    args = build_parser().parse_args(argv)
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    check_required(parser, args)
     logging.basicConfig(level=args.log_level, stream=sys.stderr,
                         format="%(asctime)s %(levelname)s %(name)s: %(message)s")
     handlers = {"dataset": _dataset, "train": _train, "predict-report": _report, "models": _models,

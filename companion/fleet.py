@@ -114,7 +114,7 @@ def _companion_cmd(cfg: FleetConfig, instance: int, vehicle: str, result: Path,
     cmd = [sys.executable, "-m", "companion", "fly", str(cfg.mission),
            "--url", f"udpin://0.0.0.0:{MAVSDK_BASE + instance}", "--method", cfg.method,
            "--fc", cfg.fc_profile, "--vehicle", vehicle,
-           "--fault", "+".join(f.kind for f in faults) or "none",
+           "--fault-label", "+".join(f.kind for f in faults) or "none",
            "--log", str(cfg.out / "logs"), "--json", str(result), "--speed", f"{cfg.speed:g}"]
     if cfg.mqtt:
         cmd += ["--mqtt", cfg.mqtt, "--mqtt-prefix", cfg.mqtt_prefix]

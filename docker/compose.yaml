@@ -21,6 +21,6 @@ services:
     command: ["fly", "missions/paper-slalom.yaml", "--url", "udpout://sitl:14580",
               "--speed", "2", "--method", "best", "--mqtt", "mosquitto:1883",
               "--vehicle", "compose", "--mqtt-user", "compose", "--mqtt-password-env",
-              "MQTT_PASSWORD", "--fault", "F1star", "--log", "/tmp/logs"]
+              "MQTT_PASSWORD", "--fault-label", "F1star", "--log", "/tmp/logs"]
     environment:
       MQTT_PASSWORD: "${MQTT_COMPANION_PASSWORD:-compose-example}"

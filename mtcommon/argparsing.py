@@ -65,5 +65,22 @@ def add_deprecated(p: argparse.ArgumentParser, old: str, new: str, **kw: Any) ->
     target = next(a for a in p._actions if new in a.option_strings)
     if target.type is not None:
         kw["type"] = target.type
+    if target.required:
+        # argparse counts only `new` itself as given: the requirement moves to check_required()
+        target.required = False
+        target.help = f"{target.help} (required)"
+        p.set_defaults(**{_REQUIRED + target.dest: f"{new} (or {old})"})
     p.add_argument(old, action=_Deprecated, new=new, dest=target.dest, choices=target.choices,
                    metavar=target.metavar, default=argparse.SUPPRESS, help=argparse.SUPPRESS, **kw)
+
+
+_REQUIRED = "_required__"
+
+
+def check_required(parser: argparse.ArgumentParser, args: argparse.Namespace) -> None:
+    """Refuse, as argparse does, a required option given by neither spelling."""
+    for key, spelling in list(vars(args).items()):
+        if key.startswith(_REQUIRED):
+            delattr(args, key)
+            if getattr(args, key.removeprefix(_REQUIRED), None) is None:
+                parser.error(f"the following arguments are required: {spelling}")

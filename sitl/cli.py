@@ -12,7 +12,7 @@ import time
 from collections.abc import Sequence
 from pathlib import Path
 
-from mtcommon.argparsing import HelpFormatter, add_version
+from mtcommon.argparsing import HelpFormatter, add_deprecated, add_version
 from mtcommon.yamlio import ParamsError
 from sitl.estimate import IDEAL, EstimateProfile, estimate_label, parse_estimate
 from sitl.faults import Fault, load_scenario, parse_fault_spec, scenario_estimate
@@ -65,8 +65,9 @@ def build_parser() -> argparse.ArgumentParser:
                      "second (heartbeats stay at 1 Hz of wall-clock time)")
     run.add_argument("--fc", default="px4", help="flight-controller gain profile: px4, pd, or a "
                      "YAML file")
-    run.add_argument("--vehicle", default="hummingbird", help="the airframe: hummingbird, x500, or a "
-                     "YAML file")
+    run.add_argument("--airframe", default="hummingbird", help="the airframe (PX4's word for the "
+                     "vehicle model): hummingbird, x500, or a YAML file")
+    add_deprecated(run, "--vehicle", "--airframe")
     run.add_argument("--fault", action="append", default=[], metavar="SPEC",
                      help="a fault, repeatable: thrust_loss:rotor=3,efficiency=0.7[,onset_s=4,"
                      "ramp_s=2] | thrust_loss:paper_propeller=2,efficiency=0.7 | "
@@ -205,7 +206,7 @@ def main(argv: Sequence[str] | None = None) -> int:
                         format="%(asctime)s %(levelname)s %(name)s: %(message)s")
     try:
         options = ServerOptions(
-            instance=args.instance, speed=args.speed, fc=args.fc, vehicle=args.vehicle,
+            instance=args.instance, speed=args.speed, fc=args.fc, vehicle=args.airframe,
             faults=_faults(args.fault, args.scenario), tlog=args.tlog,
             tlog_link=args.tlog_link, truth_log=args.truth_log, bind=args.bind,
             offboard_port=args.offboard_port, offboard_remote=args.offboard_remote,

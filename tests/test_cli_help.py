@@ -10,6 +10,7 @@ from pathlib import Path
 import pytest
 
 from companion.cli import build_parser as companion_parser
+from companion.cli import main as companion_main
 from companion.fleet import FleetConfig, _companion_cmd
 from mtcommon.argparsing import version
 from sitl.cli import build_parser as sitl_parser
@@ -80,6 +81,10 @@ def test_version_prints_the_installed_version(name: str, capsys: pytest.CaptureF
     (["fly", "m.yaml", "--time-scale", "2"], "--time-scale", "--speed", "speed", 2.0),
     (["fleet", "--n", "2", "--mission", "m.yaml", "--fc-profile", "pd"], "--fc-profile", "--fc",
      "fc", "pd"),
+    (["fly", "m.yaml", "--fault", "F1star"], "--fault", "--fault-label", "fault_label", "F1star"),
+    (["dataset", "--out", "d", "--faults", "broad"], "--faults", "--spec", "spec", Path("broad")),
+    (["dataset", "--out", "d", "--vehicle", "x500"], "--vehicle", "--airframe", "airframe", "x500"),
+    (["predict-report", "--data", "d", "--scenarios", "F1*"], "--scenarios", "--only", "only", "F1*"),
 ])
 def test_old_spellings_still_work_and_warn(argv: list[str], old: str, new: str, dest: str,
                                            value: object, capsys: pytest.CaptureFixture[str]) -> None:
@@ -92,7 +97,24 @@ def test_old_spellings_still_work_and_warn(argv: list[str], old: str, new: str, 
     assert getattr(companion_parser().parse_args(new_argv), dest) == value
     assert capsys.readouterr().err == ""
     without = companion_parser().parse_args(argv[:argv.index(old)])  # the new one's default
-    assert getattr(without, dest) == {"fc": "px4", "speed": 1.0}[dest]
+    assert getattr(without, dest) == {"fc": "px4", "speed": 1.0, "fault_label": "none"}.get(dest)
+
+
+def test_an_airframe_is_one_spelling_in_sitl_and_companion(capsys: pytest.CaptureFixture[str]) -> None:
+    """`--airframe` is the vehicle model in `sitl run` and `companion dataset`; `--vehicle` is
+    the vehicle's id in `fly`, `command` and the ground link."""
+    args = PARSERS["sitl"]().parse_args(["run", "--vehicle", "x500"])
+    assert args.airframe == "x500"
+    assert "sitl run: --vehicle is deprecated, use --airframe" in capsys.readouterr().err
+    assert PARSERS["sitl"]().parse_args(["run"]).airframe == "hummingbird"
+
+
+def test_a_required_option_is_required_under_either_spelling(
+        capsys: pytest.CaptureFixture[str]) -> None:
+    with pytest.raises(SystemExit) as stop:
+        companion_main(["dataset", "--out", "d"])
+    assert stop.value.code == 2
+    assert "the following arguments are required: --spec (or --faults)" in capsys.readouterr().err
 
 
 def test_old_spellings_are_hidden_from_the_help() -> None:

@@ -27,7 +27,7 @@ def _run(*args: str) -> subprocess.CompletedProcess[str]:
 @pytest.mark.parametrize(("args", "message"), [
     (["run", "--fault", "thrust_loss:rotor=7,efficiency=0.5"], "rotor must be 1..4"),
     (["run", "--fault", "nonsense"], "unknown fault kind 'nonsense'"),
-    (["run", "--vehicle", "concorde"], "no vehicle named 'concorde'"),
+    (["run", "--airframe", "concorde"], "no vehicle named 'concorde'"),
     (["run", "--fc", "lqr"], "no fc named 'lqr'"),
     (["run", "--speed", "0"], "speed must lie in"),
     (["run", "--instance", "300"], "instance must lie in 0..253"),

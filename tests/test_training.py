@@ -28,7 +28,7 @@ def _run(*args: str) -> subprocess.CompletedProcess[str]:
 
 
 def test_cli_dataset_then_train_makes_a_loadable_model(tmp_path: Path) -> None:
-    r = _run("dataset", "--faults", "params/datasets/paper-rollbias.yaml", "--out",
+    r = _run("dataset", "--spec", "params/datasets/paper-rollbias.yaml", "--out",
              str(tmp_path / "ds"), "--fc", "px4")
     assert r.returncode == 0, r.stderr
     assert "5 tasks, 15 flights" in r.stdout
@@ -45,7 +45,7 @@ def test_cli_errors_are_clear(tmp_path: Path) -> None:
     r = _run("train", "--data", str(tmp_path / "nothing"), "--out", str(tmp_path / "m"))
     assert r.returncode == 2
     assert "missing data.npz" in r.stderr or "missing meta.json" in r.stderr
-    r = _run("dataset", "--faults", "missions/paper-slalom.yaml", "--out", str(tmp_path / "x"))
+    r = _run("dataset", "--spec", "missions/paper-slalom.yaml", "--out", str(tmp_path / "x"))
     assert r.returncode == 2
     assert "missing key" in r.stderr
 

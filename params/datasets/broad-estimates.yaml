@@ -8,7 +8,7 @@
 # shipped recipe) flew worse than the shipped one trained on the truth, on the truth and on
 # estimates alike (F1* / F2* / bias-0.14, PD, one run: ideal 0.95 / 1.31 / 1.33 cm against
 # 0.39 / 0.58 / 0.75; vision 2.31 / 2.85 / 2.42 against 2.25 / 2.56 / 2.23), so it is not
-# shipped: `companion train --data` on `companion dataset --faults` of this file makes it.
+# shipped: `companion train --data` on `companion dataset --spec` of this file makes it.
 #
 # A broad task distribution for stronger models. One task per drawn fault. The paper's
 # propeller 4 (PX4 motor 4) appears in no task, and tasks near the test faults are excluded, so
