@@ -41,6 +41,9 @@ DISARM_SURE_S = 10.0  # wall s a disarm is asked for after an unanswered arm not
 _JSON_MAX = 4096  # bytes: a MAVLink message's fields as JSON are far smaller; more is not one
 # STATUSTEXT severities that explain a refusal or a failsafe (MAVSDK's StatusTextType names)
 _SEVERE = frozenset({"EMERGENCY", "ALERT", "CRITICAL", "ERROR", "WARNING"})
+# the telemetry subscriptions, each a `_telemetry_NAME` method of FCLink
+_TELEMETRY_STREAMS = ("position", "armed", "in_air", "mode", "landed", "health", "details",
+                      "global_position", "battery", "status_text")
 REASON_WAIT_S = 0.5  # wall s a refusal waits for the STATUSTEXT that explains it
 HEARTBEAT_WAIT_S = 2.5  # wall s: mode and arming arrive with the 1 Hz HEARTBEAT
 UNARMABLE_MODES = frozenset({"OFFBOARD", "LAND", "RETURN_TO_LAUNCH"})  # PX4 refuses to arm there
@@ -157,68 +160,80 @@ class FCLink:
             await self.telemetry.set_rate_position_velocity_ned(self.telemetry_rate_hz)
         return self
 
+    def _tel(self) -> TelemetryAsync:
+        assert self.telemetry is not None, "connect() first"
+        return self.telemetry
+
     def _start_streams(self) -> None:
-        tel, c = self.telemetry, self.cells
-        assert tel is not None
-
-        async def position() -> None:
-            async for pv in tel.subscribe_position_velocity_ned():
-                p, v = pv.position, pv.velocity
-                c.local = np.array([p.north_m, p.east_m, p.down_m])
-                c.position = c.local - self.home
-                c.velocity = np.array([v.north_m_s, v.east_m_s, v.down_m_s])
-                c.position_at = time.monotonic()
-                c.samples += 1
-
-        async def armed() -> None:
-            async for a in tel.subscribe_armed():
-                c.armed = bool(a)
-
-        async def in_air() -> None:
-            async for a in tel.subscribe_in_air():
-                c.in_air = bool(a)
-
-        async def mode() -> None:
-            async for m in tel.subscribe_flight_mode():
-                c.flight_mode = getattr(m, "name", str(m))
-                c.heartbeat_at = time.monotonic()  # MAVSDK: one sample per HEARTBEAT
-
-        async def landed() -> None:
-            async for s in tel.subscribe_landed_state():
-                c.landed_state = getattr(s, "name", str(s))
-
-        async def health() -> None:
-            async for h in tel.subscribe_health_all_ok():
-                c.healthy = bool(h)
-
-        async def details() -> None:
-            async for h in tel.subscribe_health():
-                c.armable = bool(h.is_armable)
-
-        async def global_position() -> None:
-            async for g in tel.subscribe_position():
-                c.latitude_deg, c.longitude_deg = float(g.latitude_deg), float(g.longitude_deg)
-                c.altitude_amsl_m = float(g.absolute_altitude_m)
-                c.altitude_relative_m = float(g.relative_altitude_m)
-
-        async def battery() -> None:
-            async for b in tel.subscribe_battery():
-                c.battery_v, c.battery_remaining_pct = float(b.voltage_v), float(b.remaining_percent)
-
-        async def status_text() -> None:
-            async for st in tel.subscribe_status_text():
-                severity = getattr(st.type, "name", str(st.type))
-                c.status_texts.append((time.monotonic(), severity, str(st.text)))
-                log.log(logging.WARNING if severity in _SEVERE else logging.INFO,
-                        "autopilot %s: %s", severity.lower(), st.text)
-                if self.on_status_text is not None:
-                    self.on_status_text(severity, str(st.text))
-
-        self._tasks = [asyncio.create_task(f(), name=f"telemetry-{f.__name__}")
-                       for f in (position, armed, in_air, mode, landed, health, details,
-                                 global_position, battery, status_text)]
+        """One task per telemetry subscription, each keeping its cells current."""
+        streams = {name: getattr(self, f"_telemetry_{name}") for name in _TELEMETRY_STREAMS}
+        self._tasks = [asyncio.create_task(f(), name=f"telemetry-{name}")
+                       for name, f in streams.items()]
         self._tasks += [asyncio.create_task(self._stamps(name), name=f"stamps-{name}")
                         for name in ("LOCAL_POSITION_NED", "SYSTEM_TIME", "TIMESYNC")]
+
+    async def _telemetry_position(self) -> None:
+        tel, c = self._tel(), self.cells
+        async for pv in tel.subscribe_position_velocity_ned():
+            p, v = pv.position, pv.velocity
+            c.local = np.array([p.north_m, p.east_m, p.down_m])
+            c.position = c.local - self.home
+            c.velocity = np.array([v.north_m_s, v.east_m_s, v.down_m_s])
+            c.position_at = time.monotonic()
+            c.samples += 1
+
+    async def _telemetry_armed(self) -> None:
+        tel, c = self._tel(), self.cells
+        async for a in tel.subscribe_armed():
+            c.armed = bool(a)
+
+    async def _telemetry_in_air(self) -> None:
+        tel, c = self._tel(), self.cells
+        async for a in tel.subscribe_in_air():
+            c.in_air = bool(a)
+
+    async def _telemetry_mode(self) -> None:
+        tel, c = self._tel(), self.cells
+        async for m in tel.subscribe_flight_mode():
+            c.flight_mode = getattr(m, "name", str(m))
+            c.heartbeat_at = time.monotonic()  # MAVSDK: one sample per HEARTBEAT
+
+    async def _telemetry_landed(self) -> None:
+        tel, c = self._tel(), self.cells
+        async for s in tel.subscribe_landed_state():
+            c.landed_state = getattr(s, "name", str(s))
+
+    async def _telemetry_health(self) -> None:
+        tel, c = self._tel(), self.cells
+        async for h in tel.subscribe_health_all_ok():
+            c.healthy = bool(h)
+
+    async def _telemetry_details(self) -> None:
+        tel, c = self._tel(), self.cells
+        async for h in tel.subscribe_health():
+            c.armable = bool(h.is_armable)
+
+    async def _telemetry_global_position(self) -> None:
+        tel, c = self._tel(), self.cells
+        async for g in tel.subscribe_position():
+            c.latitude_deg, c.longitude_deg = float(g.latitude_deg), float(g.longitude_deg)
+            c.altitude_amsl_m = float(g.absolute_altitude_m)
+            c.altitude_relative_m = float(g.relative_altitude_m)
+
+    async def _telemetry_battery(self) -> None:
+        tel, c = self._tel(), self.cells
+        async for b in tel.subscribe_battery():
+            c.battery_v, c.battery_remaining_pct = float(b.voltage_v), float(b.remaining_percent)
+
+    async def _telemetry_status_text(self) -> None:
+        tel, c = self._tel(), self.cells
+        async for st in tel.subscribe_status_text():
+            severity = getattr(st.type, "name", str(st.type))
+            c.status_texts.append((time.monotonic(), severity, str(st.text)))
+            log.log(logging.WARNING if severity in _SEVERE else logging.INFO,
+                    "autopilot %s: %s", severity.lower(), st.text)
+            if self.on_status_text is not None:
+                self.on_status_text(severity, str(st.text))
 
     async def _stamps(self, name: str) -> None:
         """The autopilot's time stamps: when the newest position was valid (LOCAL_POSITION_NED's
