@@ -90,6 +90,8 @@ def _add_predict_report(sub: Any) -> None:
                    help="directory of prediction.md and prediction.json")
     r.add_argument("--only", help="comma-separated scenario names (default: F1*, F2*, bias-0.14)")
     add_deprecated(r, "--scenarios", "--only")
+    r.add_argument("--estimate", default="ideal", help="the estimate profile the test flights are "
+                   "recorded through (ideal: the truth; mocap, vision, gnss, a file, NAME@50ms)")
 
 
 def _add_eval(sub: Any) -> None:
@@ -328,7 +330,7 @@ def _report(args: argparse.Namespace) -> int:
     rows = prediction_report(ds, load_learning_config(), feature_sets=args.features.split(","),
                              iterations=args.iterations,
                              scenarios=args.only.split(",") if args.only else None,
-                             progress=sys.stderr.isatty())
+                             progress=sys.stderr.isatty(), estimate=args.estimate)
     write_report(rows, args.out)
     print(markdown(rows))
     for v in verdicts(rows):

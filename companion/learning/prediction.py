@@ -18,6 +18,7 @@ from companion.learning.model import Model
 from companion.learning.rollout import rollout
 from companion.scenarios import Scenario
 from sitl.batch import Setpoints, fly, make_engine
+from sitl.estimate import parse_estimate
 
 Array = npt.NDArray[np.float64]
 TaskData = list[list[tuple[Array, Array]]]
@@ -37,11 +38,17 @@ class TestFlight:
 
 
 def fly_scenario(s: Scenario, *, fc: str, vehicle: str = "hummingbird", rate_hz: float = 20.0,
-                 hold_s: float = 1.0, offset: Array | None = None) -> TestFlight:
-    """The scenario's mission flown uncorrected (the FC tracks p_d(k+1), v_d(k+1))."""
+                 hold_s: float = 1.0, offset: Array | None = None,
+                 estimate: str = "ideal", estimate_seed: int = 0) -> TestFlight:
+    """The scenario's mission flown uncorrected (the FC tracks p_d(k+1), v_d(k+1)), recorded as
+    the vehicle records it: through the `estimate` profile (`ideal`: the truth), each sample
+    the estimate of the state at the time it was valid, as the flight's predictor sees it."""
     traj = s.mission.trajectory()
     start = traj.position(0.0) + (0.0 if offset is None else offset)
     engine = make_engine([s.faults], vehicle=vehicle, fc=fc, start=start)
+    profile = parse_estimate(estimate)
+    if not profile.ideal:
+        engine.set_estimate(profile, seed=estimate_seed)
 
     def ref(t: float) -> Setpoints:
         p, v, _ = traj.sample(t)
@@ -50,7 +57,12 @@ def fly_scenario(s: Scenario, *, fc: str, vehicle: str = "hummingbird", rate_hz:
     h = fly(engine, reference=ref, duration_s=traj.duration + hold_s, setpoint_rate_hz=rate_hz)
     t_next = h.t[:-1] + h.dt
     nan = np.full((1, 3), np.nan)
-    return TestFlight(s.name, h.position[:, 0], h.velocity[:, 0],
+    p, v = h.position, h.velocity
+    if not profile.ideal:
+        assert h.estimate_position is not None
+        assert h.estimate_velocity is not None
+        p, v = h.estimate_position, h.estimate_velocity
+    return TestFlight(s.name, p[:, 0], v[:, 0],
                       np.vstack([h.setpoint_position[:, 0], nan]),
                       np.vstack([h.setpoint_velocity[:, 0], nan]),
                       np.vstack([traj.sample(t_next)[2], nan]), h.dt)

@@ -47,12 +47,15 @@ class Row:
 
 def prediction_report(ds: Dataset, cfg: LearningConfig, *, feature_sets: list[str],
                       iterations: int | None = None, scenarios: list[str] | None = None,
-                      k: int | None = None, progress: bool = False) -> list[Row]:
-    """Train meta, multi-task and random models on `ds`; score them on the test scenarios."""
+                      k: int | None = None, progress: bool = False,
+                      estimate: str = "ideal") -> list[Row]:
+    """Train meta, multi-task and random models on `ds`; score them on the test scenarios,
+    recorded through the `estimate` profile (what the predictor sees and must foresee)."""
     k = k or cfg.support
     fc = str(ds.meta["fc"])
-    flights = [fly_scenario(s, fc=fc, vehicle=str(ds.meta["vehicle"]), rate_hz=1.0 / ds.dt)
-               for s in load_scenarios(names=scenarios or DEFAULT_SCENARIOS)]
+    flights = [fly_scenario(s, fc=fc, vehicle=str(ds.meta["vehicle"]), rate_hz=1.0 / ds.dt,
+                            estimate=estimate, estimate_seed=cfg.seed + 1000 + i)
+               for i, s in enumerate(load_scenarios(names=scenarios or DEFAULT_SCENARIOS))]
     rows: list[Row] = []
     wins = {f.name: windows(f, k, HORIZON, SPAN) for f in flights}
     for f in flights:
