@@ -31,8 +31,8 @@ CORE = (
     "companion.metrics", "companion.mission", "companion.missioncheck", "companion.modes",
     "companion.plan", "companion.trajectory", "companion.tracker", "companion.ground",
     "companion.flight", "companion.flight.clock", "companion.flight.flightlog",
-    "companion.flight.fly", "companion.flight.link", "companion.flight.relearner",
-    "companion.flight.supervisor",
+    "companion.flight.fly", "companion.flight.link", "companion.flight.mission_tasks",
+    "companion.flight.relearner", "companion.flight.supervisor",
     "companion.learning", "companion.learning.features", "companion.learning.model",
     "companion.learning.network", "companion.learning.pruning", "companion.learning.rollout",
 )

@@ -158,7 +158,7 @@ async def test_an_outside_mode_change_with_the_ground_link_on_ends_and_returns(
         tmp_path: Path) -> None:
     """A ground station commands Return mid-mission: fly() ends (outside control, exit 4) and
     returns, the ending published. On Python 3.11 the TaskGroup's stale cancel request left it
-    hanging here (fly.py, _uncancel_parent)."""
+    hanging here (mission_tasks.py, _uncancel_parent)."""
     with mosquitto(tmp_path) as broker, sitl_process(speed=SPEED) as sitl:
         c = gcs(sitl)
 

@@ -7,29 +7,23 @@ an exit code per kind. Every setpoint step, in the transfer as in the mission, f
 that the companion still has the vehicle (Offboard, armed), that telemetry is alive and that
 the vehicle is inside the deviation corridor about its path.
 
-During the mission four tasks run under one TaskGroup, beside the telemetry streams:
-  control   every setpoint period on a monotonic deadline: the latest telemetry, the Tracker's
-            step, the setpoint; relearning is handed to the relearn worker (a process) and the
-            new model swapped in when ready, never delaying a setpoint
-  watchdog  MAVSDK keeps re-sending the last setpoint at 20 Hz, so if control stalls PX4's
-            offboard-loss failsafe never fires: after `watchdog_s` without a step, command Hold
-  link      no position telemetry for `link_timeout_s`: the flight controller is gone
-  commands  ground commands (hold, land, abort), and the ground link task's health
-A task that raises ends the flight as a failure, in Hold.
+During the mission four tasks run under one TaskGroup, beside the telemetry streams: control,
+watchdog, link and ground commands (companion/flight/mission_tasks.py, MissionRun). A task that
+raises ends the flight as a failure, in Hold.
+
+The flight's stages, each a named step handed the flight's parts (_Flight) whole: _take_off,
+_in_offboard (_Offboard: the transfer, the settling, the mission), _end_action.
 """
 
 from __future__ import annotations
 
 import asyncio
 import contextlib
-import gc
 import logging
 import math
-import threading
 import time
-from collections.abc import AsyncIterator, Awaitable, Callable, Coroutine
-from concurrent.futures import Future
-from dataclasses import dataclass, replace
+from collections.abc import AsyncIterator, Awaitable, Callable
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any, TypeVar
 
@@ -39,6 +33,7 @@ import numpy.typing as npt
 from companion.config import load_tracker_config, method_for
 from companion.flight.flightlog import FlightLog, log_name, mission_header
 from companion.flight.link import FCLink, LinkError
+from companion.flight.mission_tasks import FlightView, GroundCommand, MissionRun
 from companion.flight.relearner import Relearner, RelearnerError
 from companion.flight.supervisor import (
     Breach,
@@ -55,7 +50,7 @@ from companion.metrics import path_deviation, tracking_error
 from companion.mission import Mission
 from companion.missioncheck import DEFAULT_VEHICLE, check_mission, load_limits
 from companion.modes import FlyMethod
-from companion.tracker import Command, StepDriver, Tracker
+from companion.tracker import Tracker
 from companion.trajectory import through
 from mtcommon.data import params_dir
 
@@ -74,10 +69,6 @@ SETTLE_MAX_S = 10.0  # ... or this long (simulated s): a slow cascade's integrat
 
 
 __all__ = ["FlightConfig", "FlightEnded", "FlightError", "FlightResult", "fly", "prepare"]
-
-
-class GroundCommand(Exception):  # noqa: N818 - a request, not an error
-    """hold, land or abort, received over MQTT while commands are enabled."""
 
 
 @dataclass(frozen=True)
@@ -154,37 +145,6 @@ def prepare(cfg: FlightConfig) -> tuple[Tracker, FlyMethod]:
     return tracker, method_name
 
 
-async def _stream(fc: FCLink, duration_s: float, dt: float, scale: float,
-                  setpoint: Callable[[float], tuple[Array, Array]], guard: Callable[[], None],
-                  until: Callable[[], bool] = lambda: False) -> None:
-    """Send setpoint(t) every dt (simulated) for duration_s, or until `until()` holds, on a
-    monotonic deadline; `guard()` first at every step (it raises Breach)."""
-    start = time.monotonic()
-    k = 0
-    while k * dt <= duration_s and not until():
-        guard()
-        r, r_v = setpoint(k * dt)
-        await fc.send(r, r_v)
-        k += 1
-        await asyncio.sleep(max(0.0, start + k * dt / scale - time.monotonic()))
-
-
-async def _settle(fc: FCLink, start: Array, dt: float, scale: float,
-                  guard: Callable[[], None]) -> None:
-    """Hold the start until the vehicle is still there for half a second (at most SETTLE_MAX_S):
-    the mission's first second then begins from rest, as it was planned."""
-    still = {"s": 0.0}
-
-    def settled() -> bool:
-        near = np.linalg.norm(fc.cells.position - start) < SETTLED_M
-        slow = np.linalg.norm(fc.cells.velocity) < SETTLED_M_S
-        still["s"] = still["s"] + dt if near and slow else 0.0
-        return still["s"] >= 0.5
-
-    await _stream(fc, SETTLE_MAX_S, dt, scale, lambda _t: (start, np.zeros(3)), guard,
-                  until=settled)
-
-
 async def fly(cfg: FlightConfig, progress: Callable[[str], None] | None = None) -> FlightResult:
     """Fly `cfg`; FlightError when refused before arming, FlightEnded (its kind and exit code)
     when the flight ended early in a safe state."""
@@ -199,8 +159,8 @@ async def fly(cfg: FlightConfig, progress: Callable[[str], None] | None = None) 
         ground = (await stack.enter_async_context(GroundLink(cfg.mqtt)) if cfg.mqtt is not None
                   else None)
         try:
-            return await _fly(cfg, tracker, method_name, relearner, say, ground,
-                              ground.task if ground is not None else None)
+            return await _fly(_Flight(cfg, tracker, method_name, relearner, ground,
+                                      ground.task if ground is not None else None, say))
         except FlightError as exc:
             if ground is not None and not isinstance(exc, FlightEnded):  # ended: published already
                 ground.event("ended", kind="refused", reason=str(exc), exit_code=exc.exit_code)
@@ -227,13 +187,13 @@ async def _obeying(ground: GroundLink | None, phase: Awaitable[T]) -> T:
 
 
 async def _ended_before_mission(fc: FCLink, sup: Supervisor, command: str,
-                                stage: Callable[[str, str], None], cfg: FlightConfig,
-                                method: FlyMethod) -> FlightResult:
+                                flight: _Flight) -> FlightResult:
     """A ground command during take-off, the offboard start or the transfer: obeyed there (no
     flight log yet). abort ends as every abort does (Hold, exit 3). PX4 denies Land and Hold
     only to a disarmed vehicle: denied and not in the air, it never left the ground."""
     if command == "abort":
         raise await sup.end("ground-abort", "aborted by a ground command before the mission")
+    cfg, method, stage = flight.cfg, flight.method, flight.stage
     path = cfg.log_dir / log_name(cfg.vehicle, cfg.mission.name, method, cfg.fault)
     stage("end", f"ground command {command} before the mission; end action {command}")
     try:
@@ -266,74 +226,111 @@ async def _check_fence(fc: FCLink, cfg: FlightConfig) -> None:
                           + "; ".join(report.errors))
 
 
-async def _fly(cfg: FlightConfig, tracker: Tracker, method_name: FlyMethod,
-               relearner: Relearner | None, say: Callable[[str], None],
-               ground: GroundLink | None, ground_task: asyncio.Task[None] | None) -> FlightResult:
-    view = _Now()  # what the ground's telemetry shows of the flight's side
+@dataclass(frozen=True)
+class _Flight:
+    """One flight's parts, from the connection to the end action: each stage is handed them
+    whole. `ground_task` is the ground link's task as fly() found it (watched for its health)."""
 
-    def stage(name: str, text: str) -> None:
-        say(text)
-        view.phase = _PHASES.get(name, view.phase)
-        if ground is not None:
-            ground.event("stage", stage=name, text=text)
+    cfg: FlightConfig
+    tracker: Tracker
+    method: FlyMethod
+    relearner: Relearner | None
+    ground: GroundLink | None
+    ground_task: asyncio.Task[None] | None
+    say: Callable[[str], None]
+    view: FlightView = field(default_factory=FlightView)  # what the ground's telemetry shows
 
-    mission, dt = cfg.mission, tracker.dt
+    def stage(self, name: str, text: str) -> None:
+        """A stage of the flight: said, its phase shown, published."""
+        self.say(text)
+        self.view.phase = _PHASES.get(name, self.view.phase)
+        if self.ground is not None:
+            self.ground.event("stage", stage=name, text=text)
+
+
+async def _fly(flight: _Flight) -> FlightResult:
+    cfg, ground, mission = flight.cfg, flight.ground, flight.cfg.mission
     async with FCLink(cfg.url, connect_timeout_s=30.0, clock_scale=cfg.time_scale) as fc, \
-            _pilot_view(fc, ground, cfg, view):
+            _pilot_view(fc, ground, cfg, flight.view):
         sup = Supervisor(fc, ground)
         early = ground.take_command() if ground is not None else None
         if early is not None:  # accepted while connecting: refused here, before anything flies
             raise FlightError(f"ground command {early!r} before take-off: not taking off")
         await _check_fence(fc, cfg)
-        stage("connected", f"connected to {cfg.url}; arming and taking off to "
-              f"{mission.takeoff_altitude_m} m")
-        try:  # a ground command ends take-off and the offboard start at once
-            await _obeying(ground, fc.arm_and_take_off(mission.takeoff_altitude_m))
-            await _obeying(ground, fc.start_offboard(
-                fc.cells.position.copy(), np.zeros(3),  # 0.5 s simulated
-                period_s=dt / cfg.time_scale, lead_s=0.5 / cfg.time_scale))
-        except GroundCommand as cmd:
-            return await _ended_before_mission(fc, sup, str(cmd), stage, cfg, method_name)
-        except asyncio.CancelledError:
-            if not fc.armed_by_us:
-                raise
-            raise sup.signalled() from None
-        except Exception as exc:
-            if not fc.armed_by_us:  # nothing flew: refused, as a bad model is
-                raise FlightError(f"refusing to take off: {exc}") from None
-            raise await sup.end("takeoff", f"take-off failed: {exc}") from None
-        try:
-            try:
-                flown = await _offboard(fc, cfg, tracker, method_name, relearner, ground,
-                                        ground_task, stage, view)
-            except GroundCommand as cmd:  # during the transfer or the settling
-                return await _ended_before_mission(fc, sup, str(cmd), stage, cfg, method_name)
-            end_action = flown.end_action
-            stage("end", f"mission done ({flown.ended_by}); end action {end_action}")
-            view.phase, view.command = _END_PHASES.get(end_action, end_action), None
-            try:
-                if end_action == "land":
-                    await fc.land()
-                elif end_action == "return":
-                    await fc.return_to_launch()
-                else:
-                    await fc.hold()
-            except Exception as exc:
-                raise Breach("failure", f"the end action {end_action} failed: {exc}") from None
-        except asyncio.CancelledError:  # SIGTERM or Ctrl-C: never leave the FC on a stale setpoint
-            raise sup.signalled() from None
-        except Breach as b:
-            raise await sup.end(b.kind, b.reason, b.commanded) from None
-        except Exception as exc:  # anything else: the companion failed
-            raise await sup.end("failure", f"{type(exc).__name__}: {exc}") from None
-        stage("ended", f"{end_action} complete")
-        if ground is not None:  # as every other ending is (supervisor.py)
-            ground.event("ended", kind="completed", reason=f"{flown.ended_by}: {end_action} "
-                         "complete", exit_code=0)
-    result = _result(flown.log, tracker, flown.periods, method_name, cfg.time_scale)
+        flight.stage("connected", f"connected to {cfg.url}; arming and taking off to "
+                     f"{mission.takeoff_altitude_m} m")
+        ended = await _take_off(fc, sup, flight)
+        if ended is not None:
+            return ended
+        flown = await _in_offboard(fc, sup, flight)
+        if isinstance(flown, FlightResult):
+            return flown
+    result = _result(flown.log, flight.tracker, flown.periods, flight.method, cfg.time_scale)
     return replace(result, ended_by=flown.ended_by, cpu_share=flown.cpu_share,
                    mqtt_dropped=ground.dropped if ground is not None else 0,
-                   relearn_workers_lost=relearner.lost if relearner is not None else 0)
+                   relearn_workers_lost=(flight.relearner.lost if flight.relearner is not None
+                                         else 0))
+
+
+async def _take_off(fc: FCLink, sup: Supervisor, flight: _Flight) -> FlightResult | None:
+    """Arm, take off and start Offboard; a ground command meanwhile ends the flight there (its
+    result). None: in Offboard at the take-off point."""
+    cfg, ground = flight.cfg, flight.ground
+    try:  # a ground command ends take-off and the offboard start at once
+        await _obeying(ground, fc.arm_and_take_off(cfg.mission.takeoff_altitude_m))
+        await _obeying(ground, fc.start_offboard(
+            fc.cells.position.copy(), np.zeros(3),  # 0.5 s simulated
+            period_s=flight.tracker.dt / cfg.time_scale, lead_s=0.5 / cfg.time_scale))
+    except GroundCommand as cmd:
+        return await _ended_before_mission(fc, sup, str(cmd), flight)
+    except asyncio.CancelledError:
+        if not fc.armed_by_us:
+            raise
+        raise sup.signalled() from None
+    except Exception as exc:
+        if not fc.armed_by_us:  # nothing flew: refused, as a bad model is
+            raise FlightError(f"refusing to take off: {exc}") from None
+        raise await sup.end("takeoff", f"take-off failed: {exc}") from None
+    return None
+
+
+async def _in_offboard(fc: FCLink, sup: Supervisor, flight: _Flight) -> FlightResult | _Flown:
+    """From Offboard on: the transfer, the settling, the mission and the end action, every
+    ending early through the supervisor. A FlightResult when a ground command ended it before
+    the mission; what was flown when the end action is done."""
+    try:
+        try:
+            flown = await _Offboard(fc, flight).run()
+        except GroundCommand as cmd:  # during the transfer or the settling
+            return await _ended_before_mission(fc, sup, str(cmd), flight)
+        await _end_action(fc, flight, flown)
+    except asyncio.CancelledError:  # SIGTERM or Ctrl-C: never leave the FC on a stale setpoint
+        raise sup.signalled() from None
+    except Breach as b:
+        raise await sup.end(b.kind, b.reason, b.commanded) from None
+    except Exception as exc:  # anything else: the companion failed
+        raise await sup.end("failure", f"{type(exc).__name__}: {exc}") from None
+    flight.stage("ended", f"{flown.end_action} complete")
+    if flight.ground is not None:  # as every other ending is (supervisor.py)
+        flight.ground.event("ended", kind="completed", reason=f"{flown.ended_by}: "
+                            f"{flown.end_action} complete", exit_code=0)
+    return flown
+
+
+async def _end_action(fc: FCLink, flight: _Flight, flown: _Flown) -> None:
+    """The mission's end action (or the ground command's): land, return or hold."""
+    end_action = flown.end_action
+    flight.stage("end", f"mission done ({flown.ended_by}); end action {end_action}")
+    flight.view.phase, flight.view.command = _END_PHASES.get(end_action, end_action), None
+    try:
+        if end_action == "land":
+            await fc.land()
+        elif end_action == "return":
+            await fc.return_to_launch()
+        else:
+            await fc.hold()
+    except Exception as exc:
+        raise Breach("failure", f"the end action {end_action} failed: {exc}") from None
 
 
 @dataclass(frozen=True)
@@ -370,229 +367,118 @@ class _Guard:
                                      f"({off_path_m:.2f} m off)")
 
 
-async def _offboard(fc: FCLink, cfg: FlightConfig, tracker: Tracker, method_name: FlyMethod,
-                    relearner: Relearner | None, ground: GroundLink | None,
-                    ground_task: asyncio.Task[None] | None,
-                    stage: Callable[[str, str], None], view: _Now) -> _Flown:
+class _Offboard:
     """In Offboard: the transfer to the start, the settling, the mission. Breach or
     GroundCommand("abort") end it early."""
-    mission, traj, dt = cfg.mission, tracker.trajectory, tracker.dt
-    corridor = cfg.corridor_m if cfg.corridor_m is not None else tracker.cfg.flight.corridor_m
-    guard = _Guard(fc, corridor, cfg.link_timeout_s)
-    here, start = fc.cells.position.copy(), traj.position(0.0)
-    distance = float(np.linalg.norm(start - here))
-    if distance > 0.05:
-        stage("offboard", f"offboard; transfer {distance:.1f} m to the mission start")
-        view.phase = "transfer"
-        leg = through(np.array([here, start]), speeds=TRANSFER_SPEED_M_S)
-        await _obeying(ground, _stream(fc, leg.duration, dt, cfg.time_scale,
-                                       lambda t: (leg.position(t), leg.sample(t)[1]),
-                                       lambda: guard(off_segment(fc.cells.position, here,
-                                                                 start))))
-    view.phase = "settle"
-    await _obeying(ground, _settle(fc, start, dt, cfg.time_scale,
-                                   lambda: guard(off_segment(fc.cells.position, start, start))))
-    stage("mission", f"flying {mission.name} ({traj.duration:.1f} s) with method {method_name}")
-    path = cfg.log_dir / log_name(cfg.vehicle, mission.name, method_name, cfg.fault)
-    flightlog = FlightLog(path, {"vehicle": cfg.vehicle, "mission": mission.name,
-                                 "method": method_name, "fault": cfg.fault,
-                                 "fc_profile": cfg.fc_profile, "rate_hz": f"{1 / dt:g}",
-                                 "time_scale": f"{cfg.time_scale:g}",
-                                 # positions in the log are NED from home; home in the
-                                 # autopilot's local frame, m (its origin is the first fix)
-                                 "frame": "NED from home",
-                                 "home_local_ned_m": " ".join(f"{x:.3f}" for x in fc.home),
-                                 **mission_header(mission, fc.clock.now(time.monotonic())),
-                                 **dict(cfg.log_meta)})
-    periods: list[float] = []
-    end_action: str = mission.end_action
-    ended_by = "mission"
-    cpu0, wall0 = time.process_time(), time.monotonic()
-    try:
-        try:
-            await _mission(fc, tracker, flightlog, cfg, traj.duration + SETTLE_S, relearner,
-                           ground, ground_task, periods, guard, view)
-        except GroundCommand as cmd:
-            if str(cmd) == "abort":
-                raise Breach("ground-abort", "aborted by a ground command") from None
-            end_action, ended_by = str(cmd), f"ground: {cmd}"
-    except BaseException:
-        with contextlib.suppress(OSError):  # the log may be what failed
-            flightlog.close()
-        raise
-    try:
-        flightlog.close()
-    except OSError as exc:
-        raise Breach("failure", f"the flight log {path} failed: {exc}") from None
-    # the whole process's CPU (MAVSDK's threads included, the relearn process not)
-    cpu_share = (time.process_time() - cpu0) / max(time.monotonic() - wall0, 1e-9)
-    return _Flown(flightlog, periods, end_action, ended_by, cpu_share)
 
+    def __init__(self, fc: FCLink, flight: _Flight) -> None:
+        cfg, tracker = flight.cfg, flight.tracker
+        self.fc, self.flight = fc, flight
+        self.dt, self.scale = tracker.dt, cfg.time_scale
+        corridor = cfg.corridor_m if cfg.corridor_m is not None else tracker.cfg.flight.corridor_m
+        self.guard = _Guard(fc, corridor, cfg.link_timeout_s)
 
-async def _mission(fc: FCLink, tracker: Tracker, flightlog: FlightLog, cfg: FlightConfig,
-                   duration_s: float, relearner: Relearner | None, ground: GroundLink | None,
-                   ground_task: asyncio.Task[None] | None, periods: list[float],
-                   guard: _Guard, view: _Now) -> None:
-    dt, scale = tracker.dt, cfg.time_scale
-    state: dict[str, float | bool] = {"last_tick": time.monotonic()}
-    finished = asyncio.Event()
+    async def run(self) -> _Flown:
+        fc, ground, view = self.fc, self.flight.ground, self.flight.view
+        here, start = fc.cells.position.copy(), self.flight.tracker.trajectory.position(0.0)
+        distance = float(np.linalg.norm(start - here))
+        if distance > 0.05:
+            self.flight.stage("offboard", f"offboard; transfer {distance:.1f} m to the mission "
+                              "start")
+            view.phase = "transfer"
+            await _obeying(ground, self.transfer(here, start))
+        view.phase = "settle"
+        await _obeying(ground, self.settle(start))
+        return await self.mission()
 
-    async def control() -> None:
-        # the one step driver (companion/tracker/driver.py), as the evaluator's: a model asked
-        # after observing step k is looked for from step k + 1 on, in the relearn worker
-        driver = StepDriver(tracker, relearner, install_delay_steps=1)
-        t0 = time.monotonic()
-        last_send = None
+    async def stream(self, duration_s: float, setpoint: Callable[[float], tuple[Array, Array]],
+                     guard: Callable[[], None], until: Callable[[], bool] = lambda: False) -> None:
+        """Send setpoint(t) every dt (simulated) for duration_s, or until `until()` holds, on a
+        monotonic deadline; `guard()` first at every step (it raises Breach)."""
+        fc, dt, scale = self.fc, self.dt, self.scale
+        start = time.monotonic()
         k = 0
-        while k * dt <= duration_s and not state.get("done"):
-            deadline = t0 + k * dt / scale
-            late_ms = (time.monotonic() - deadline) * 1e3
-            state["last_tick"] = time.monotonic()
-            p, v = fc.cells.position.copy(), fc.cells.velocity.copy()
-            sample_at, valid_s = fc.cells.position_at, fc.cells.position_valid_s
-            begin = time.perf_counter()
-            age_s = fc.sample_age_s()  # the estimate's delay and the link's, autopilot seconds
-            stepped = driver.step(k * dt, p, v, age_s)
-            cmd, relearned = stepped.command, stepped.relearned
-            if relearner is not None and not relearner.news.empty():
-                _relearn_news(relearner.news.get_nowait(), ground, k * dt)
-            step_ms = (time.perf_counter() - begin) * 1e3
-            guard(float(np.linalg.norm(cmd.d)))  # before sending: a breach sends nothing more
-            await fc.send(cmd.r, cmd.r_v)
-            now = time.monotonic()
-            latency_ms = (now - sample_at) * 1e3
-            if last_send is not None:
-                periods.append(now - last_send)
-            last_send = now
-            try:
-                flightlog.step(cmd, p, v, relearned=relearned, step_ms=step_ms,
-                               late_ms=late_ms, latency_ms=latency_ms, age_ms=1e3 * age_s,
-                               fc_time_s=valid_s)
-            except OSError as exc:  # a full disk, a failing card: the flight cannot be recorded
-                raise Breach("failure", f"the flight log {flightlog.path} failed: {exc}") from None
-            view.command = cmd  # the ground's telemetry task reads the newest
-            if ground is not None:
-                _report(ground, cmd, relearned)
+        while k * dt <= duration_s and not until():
+            guard()
+            r, r_v = setpoint(k * dt)
+            await fc.send(r, r_v)
             k += 1
-            await asyncio.sleep(max(0.0, t0 + k * dt / scale - time.monotonic()))
-        state["done"] = True
-        finished.set()
+            await asyncio.sleep(max(0.0, start + k * dt / scale - time.monotonic()))
 
-    async def watchdog() -> None:
-        fired: asyncio.Future[object] = asyncio.wrap_future(dog.fired)
-        ended: asyncio.Future[object] = asyncio.ensure_future(finished.wait())
-        await asyncio.wait([fired, ended], return_when=asyncio.FIRST_COMPLETED)
-        ended.cancel()
-        if fired.done():
-            raise Breach("failure", dog.message, dog.commanded)
-        fired.cancel()
+    async def transfer(self, here: Array, start: Array) -> None:
+        """To the mission's start at TRANSFER_SPEED_M_S, uncorrected, in the leg's corridor."""
+        fc = self.fc
+        leg = through(np.array([here, start]), speeds=TRANSFER_SPEED_M_S)
+        await self.stream(leg.duration, lambda t: (leg.position(t), leg.sample(t)[1]),
+                          lambda: self.guard(off_segment(fc.cells.position, here, start)))
 
-    async def commands() -> None:
-        if ground is None:
-            await finished.wait()
-            return
-        getter = asyncio.ensure_future(ground.next_command())
-        ended = asyncio.ensure_future(finished.wait())
-        waits: list[asyncio.Future[Any]] = [getter, ended]
-        if ground_task is not None:
-            waits.append(ground_task)
-        await asyncio.wait(waits, return_when=asyncio.FIRST_COMPLETED)
-        ended.cancel()
-        if getter.done():
-            state["done"] = True  # the control loop ends at its next step
-            raise GroundCommand(getter.result())
-        getter.cancel()
-        if ground_task is not None and ground_task.done() and not finished.is_set():
-            died = None if ground_task.cancelled() else ground_task.exception()
-            raise Breach("failure", f"the ground link task ended mid-flight: {died!r}")
+    async def settle(self, start: Array) -> None:
+        """Hold the start until the vehicle is still there for half a second (at most
+        SETTLE_MAX_S): the mission's first second then begins from rest, as it was planned."""
+        fc, dt = self.fc, self.dt
+        still = {"s": 0.0}
 
-    async def link() -> None:
-        while "done" not in state:
-            silent = time.monotonic() - fc.cells.position_at
-            if silent > cfg.link_timeout_s:
-                raise Breach("link-lost",
-                             f"lost the flight controller: no telemetry for {silent:.1f} s")
-            await asyncio.sleep(0.1)
+        def settled() -> bool:
+            near = np.linalg.norm(fc.cells.position - start) < SETTLED_M
+            slow = np.linalg.norm(fc.cells.velocity) < SETTLED_M_S
+            still["s"] = still["s"] + dt if near and slow else 0.0
+            return still["s"] >= 0.5
 
-    # Everything allocated so far (MAVSDK, numpy, the models) is moved out of the collector's
-    # reach: a full collection over it stalled the loop by tens of milliseconds (measured).
-    gc.collect()
-    gc.freeze()
-    # The watchdog's clock starts now, not before the collection: with twelve SITL+companion
-    # pairs on two cores the collection alone took over 0.5 s and the watchdog commanded Hold
-    # at the first step of half the fleet (companion fleet, measured).
-    state["last_tick"] = time.monotonic()
-    dog = Watchdog(fc, state, cfg.watchdog_s)
-    dog.start()
-    try:
-        async with asyncio.TaskGroup() as tg:
-            for name, task in (("control", control), ("watchdog", watchdog), ("link", link),
-                               ("ground-commands", commands)):
-                tg.create_task(_watched(name, task()), name=name)
-    except BaseExceptionGroup as group:
-        _uncancel_parent()
-        if dog.fired.done():  # it commanded Hold already: a stalled loop also starves telemetry
-            raise Breach("failure", dog.message, dog.commanded) from None
-        raise _first(group) from None
-    finally:
-        state["done"] = True
-        gc.unfreeze()
-        dog.join(timeout=1.0)
+        await self.stream(SETTLE_MAX_S, lambda _t: (start, np.zeros(3)),
+                          lambda: self.guard(off_segment(fc.cells.position, start, start)),
+                          until=settled)
 
+    async def mission(self) -> _Flown:
+        """The mission under the Tracker, logged; a ground land or hold ends it early, as
+        its end action."""
+        fc, flight = self.fc, self.flight
+        cfg, mission, method = flight.cfg, flight.cfg.mission, flight.method
+        traj = flight.tracker.trajectory
+        flight.stage("mission", f"flying {mission.name} ({traj.duration:.1f} s) with method "
+                     f"{method}")
+        flightlog = self.flight_log()
+        run = MissionRun(fc=fc, tracker=flight.tracker, flightlog=flightlog,
+                         relearner=flight.relearner, ground=flight.ground,
+                         ground_task=flight.ground_task, guard=self.guard, view=flight.view,
+                         duration_s=traj.duration + SETTLE_S, time_scale=cfg.time_scale,
+                         watchdog_s=cfg.watchdog_s, link_timeout_s=cfg.link_timeout_s)
+        end_action: str = mission.end_action
+        ended_by = "mission"
+        cpu0, wall0 = time.process_time(), time.monotonic()
+        try:
+            try:
+                await run.run()
+            except GroundCommand as cmd:
+                if str(cmd) == "abort":
+                    raise Breach("ground-abort", "aborted by a ground command") from None
+                end_action, ended_by = str(cmd), f"ground: {cmd}"
+        except BaseException:
+            with contextlib.suppress(OSError):  # the log may be what failed
+                flightlog.close()
+            raise
+        try:
+            flightlog.close()
+        except OSError as exc:
+            raise Breach("failure", f"the flight log {flightlog.path} failed: {exc}") from None
+        # the whole process's CPU (MAVSDK's threads included, the relearn process not)
+        cpu_share = (time.process_time() - cpu0) / max(time.monotonic() - wall0, 1e-9)
+        return _Flown(flightlog, run.periods, end_action, ended_by, cpu_share)
 
-def _uncancel_parent() -> None:
-    """Python 3.11's TaskGroup cancels its parent when a child fails while the parent already
-    waits in __aexit__, and uncancels it only before that wait (fixed in 3.12): the flight's
-    task was left "cancelling", and with the ground link on, fly() then never returned from
-    an ending such as outside control (tests/test_pilot_view.py; main hung there too). The
-    failure is what the group raised; the stale cancel requests go."""
-    task = asyncio.current_task()
-    while task is not None and task.cancelling():
-        task.uncancel()
-
-
-async def _watched(name: str, task: Coroutine[Any, Any, None]) -> None:
-    """A flight task: any exception of its own ends the flight as a failure, named."""
-    try:
-        await task
-    except (Breach, GroundCommand):
-        raise
-    except Exception as exc:
-        raise Breach("failure", f"the {name} task died: {type(exc).__name__}: {exc}") from exc
-
-
-def _first(group: BaseExceptionGroup[BaseException]) -> BaseException:
-    """The ending the tasks raised: a Breach before a ground command (both may land at once)."""
-    for kind in (Breach, GroundCommand):
-        for exc in group.exceptions:
-            if isinstance(exc, kind):
-                return exc
-    return group
-
-
-def _relearn_news(what: str, ground: GroundLink | None, t: float) -> None:
-    """The relearn worker died or came back: logged and published, the flight flies on."""
-    log.warning("%s", what)
-    if ground is not None:
-        ground.event("relearn_worker", t=t, text=what)
-
-
-def _report(ground: GroundLink, cmd: Command, relearned: bool) -> None:
-    """The step's events (telemetry goes out at its own rate: _pilot_view)."""
-    if relearned:
-        ground.event("relearn", t=cmd.t)
-    if cmd.valid is False:
-        ground.event("invalidation", t=cmd.t)
-    if cmd.fallback:
-        ground.event("fallback", t=cmd.t)
-
-
-@dataclass
-class _Now:
-    """The flight's side of the ground's telemetry: its phase and the newest mission step."""
-
-    phase: str = "connecting"
-    command: Command | None = None  # during the mission only
+    def flight_log(self) -> FlightLog:
+        """The mission's log, opened, with its header."""
+        fc, cfg, method = self.fc, self.flight.cfg, self.flight.method
+        mission = cfg.mission
+        path = cfg.log_dir / log_name(cfg.vehicle, mission.name, method, cfg.fault)
+        return FlightLog(path, {"vehicle": cfg.vehicle, "mission": mission.name,
+                                "method": method, "fault": cfg.fault,
+                                "fc_profile": cfg.fc_profile, "rate_hz": f"{1 / self.dt:g}",
+                                "time_scale": f"{cfg.time_scale:g}",
+                                # positions in the log are NED from home; home in the
+                                # autopilot's local frame, m (its origin is the first fix)
+                                "frame": "NED from home",
+                                "home_local_ned_m": " ".join(f"{x:.3f}" for x in fc.home),
+                                **mission_header(mission, fc.clock.now(time.monotonic())),
+                                **dict(cfg.log_meta)})
 
 
 # stage events -> the phase telemetry names until the next one (take-off's two come from the
@@ -604,7 +490,7 @@ _END_PHASES = {"land": "landing", "return": "return", "hold": "hold"}
 
 @contextlib.asynccontextmanager
 async def _pilot_view(fc: FCLink, ground: GroundLink | None, cfg: FlightConfig,
-                      now: _Now) -> AsyncIterator[None]:
+                      now: FlightView) -> AsyncIterator[None]:
     """While connected: the autopilot's STATUSTEXT as events, and telemetry at telemetry_hz
     (simulated: the SITL's speed scales it, as the mission's steps) in every phase."""
     if ground is None or cfg.mqtt is None:
@@ -631,7 +517,7 @@ async def _pilot_view(fc: FCLink, ground: GroundLink | None, cfg: FlightConfig,
         fc.on_status_text = None
 
 
-def telemetry(fc: FCLink, now: _Now) -> dict[str, Any]:
+def telemetry(fc: FCLink, now: FlightView) -> dict[str, Any]:
     """One telemetry message: the vehicle as the autopilot reports it, in every phase, and the
     mission step's setpoint, prediction and deviation (null outside the mission). SI units."""
     c, cmd = fc.cells, now.command
@@ -651,36 +537,6 @@ def telemetry(fc: FCLink, now: _Now) -> dict[str, Any]:
         "deviation_m": None if cmd is None else cmd.d,
         "tracker_phase": None if cmd is None else cmd.phase,
     }
-
-
-class Watchdog(threading.Thread):
-    """A thread, not a task: a control step that blocks the event loop (not just one that
-    awaits forever) must still end in Hold. It reads the control task's last tick and, past
-    the limit, commands Hold through MAVSDK's synchronous plugin, then wakes the loop."""
-
-    def __init__(self, fc: FCLink, state: dict[str, float | bool], limit_s: float) -> None:
-        super().__init__(name="watchdog", daemon=True)
-        self.fc, self.state, self.limit_s = fc, state, limit_s
-        self.fired: Future[object] = Future()
-        self.message = ""
-        self.commanded: str | None = None  # "commanded Hold" when its Hold went out
-        self.held_at: float | None = None
-
-    def run(self) -> None:
-        while not self.state.get("done"):
-            stalled = time.monotonic() - float(self.state["last_tick"])
-            if stalled > self.limit_s:
-                self.message = f"control task stalled for {stalled:.2f} s"
-                try:
-                    self.fc.hold_from_thread()
-                    self.held_at = time.monotonic()
-                    self.commanded = "commanded Hold"
-                except Exception as exc:  # the link may be gone as well: the supervisor lands
-                    self.message += f" (Hold failed: {exc})"
-                if not self.fired.done():  # the flight may have just ended
-                    self.fired.set_result(None)
-                return
-            time.sleep(0.02)
 
 
 def _result(log: FlightLog, tracker: Tracker, periods: list[float], method: FlyMethod,
