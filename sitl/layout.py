@@ -70,7 +70,12 @@ E_GM = 0  # 0..8 correlated part: position (3), velocity (3), attitude roll/pitc
 E_WHITE = 9  # 9..17 white part, held over the estimator period
 E_NEXT = 18  # simulated time of the next estimator update, s
 E_COUNT = 19  # updates drawn so far (the counter of the vehicle's noise stream)
-N_E = 20
+# the attitude error's quaternion, cached with the angles it was made from: they change at the
+# estimator's rate, not the physics'; NaN angles (a fresh row) match nothing
+E_ATT_IN = 20  # 20..22 roll, pitch, yaw error the cached quaternion is of, rad
+E_ATT_Q = 23  # 23..26 that quaternion (w, x, y, z)
+N_E = 27
+
 
 # Published-estimate ring R[i, slot, :], one slot per physics step (only with a delay).
 R_T, R_P, R_V, R_Q = 0, 1, 4, 7  # validity time s; position m; velocity m/s; quaternion

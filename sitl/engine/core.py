@@ -34,6 +34,13 @@ def _pool() -> ThreadPoolExecutor:
     return _POOL
 
 
+def fresh_estimator_state(n: int) -> Array:
+    """The estimator state E of n vehicles: no error drawn yet, nothing cached (NaN angles)."""
+    e = np.zeros((n, L.N_E))
+    e[:, L.E_ATT_IN:L.E_ATT_IN + 3] = np.nan
+    return e
+
+
 @dataclass
 class SimState:
     """Everything that determines the future: copy it to clone a batch, restore it to rewind."""
@@ -97,7 +104,7 @@ class Engine:
             faults=np.zeros((n, L.N_CH, 4)),
             gusts=np.zeros((n, 3, L.N_GUST_COMPONENTS, 3)),
             xe=np.zeros((n, L.N_STATE)),
-            est=np.zeros((n, L.N_E)),
+            est=fresh_estimator_state(n),
             est_p=np.tile(IDEAL.row(0, self.dt), (n, 1)),
             ring=np.zeros((n, 1, L.N_R)),
         )
@@ -168,7 +175,7 @@ class Engine:
         s = self.state
         for i, sd in zip(idx, seeds, strict=True):
             s.est_p[i] = profile.row(int(sd), self.dt)
-            s.est[i] = 0.0
+            s.est[i] = fresh_estimator_state(1)[0]
             s.est[i, L.E_GM:L.E_GM + 9] = profile.initial_errors(int(sd))
             self.estimates[int(i)] = profile
         need = int(s.est_p[:, L.EP_DELAY].max()) + 1

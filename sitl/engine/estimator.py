@@ -59,20 +59,33 @@ def normal_pair(seed: float, count: float, j: int) -> tuple[float, float]:
     return r * math.cos(2.0 * math.pi * u2), r * math.sin(2.0 * math.pi * u2)
 
 
+@njit(cache=True, inline="always")
+def _decay(P: Array, i: int, g: int, period: float) -> tuple[float, float]:
+    """Group g's Gauss-Markov factor over one period and its drive (sigma sqrt(1 - phi^2));
+    phi = -1 when the group has no correlated part."""
+    sigma = P[i, L.EP_GM_SIGMA + g]
+    tau = P[i, L.EP_GM_TAU + g]
+    if sigma > 0.0 and tau > 0.0:
+        phi = math.exp(-period / tau)
+        return phi, sigma * math.sqrt(1.0 - phi * phi)
+    return -1.0, 0.0
+
+
 @njit(cache=True)
 def update_errors(i: int, E: Array, P: Array) -> None:
     """One estimator period: the Gauss-Markov parts decay and are driven, the white part redrawn."""
     period = P[i, L.EP_PERIOD]
     count = E[i, L.E_COUNT] + 1.0
     E[i, L.E_COUNT] = count
+    # each group's decay and drive once per update, not once per component (the same numbers)
+    d0, d1, d2, d3, d4 = (_decay(P, i, 0, period), _decay(P, i, 1, period), _decay(P, i, 2, period),
+                          _decay(P, i, 3, period), _decay(P, i, 4, period))
     for j in range(9):
         a, b = normal_pair(P[i, L.EP_SEED], count, j)
         g = _GROUP[j]
-        sigma = P[i, L.EP_GM_SIGMA + g]
-        tau = P[i, L.EP_GM_TAU + g]
-        if sigma > 0.0 and tau > 0.0:
-            phi = math.exp(-period / tau)
-            E[i, L.E_GM + j] = phi * E[i, L.E_GM + j] + sigma * math.sqrt(1.0 - phi * phi) * a
+        phi, drive = d0 if g == 0 else d1 if g == 1 else d2 if g == 2 else d3 if g == 3 else d4
+        if phi >= 0.0:
+            E[i, L.E_GM + j] = phi * E[i, L.E_GM + j] + drive * a
         else:
             E[i, L.E_GM + j] = 0.0
         E[i, L.E_WHITE + j] = P[i, L.EP_WHITE + g] * b
@@ -96,7 +109,14 @@ def sense(i: int, X: Array, XE: Array, E: Array, P: Array, F: Array, t: float) -
     pitch = (E[i, L.E_GM + 7] + E[i, L.E_WHITE + 7]
              + fault_value(F, i, L.CH_BOARD_PITCH, t))
     yaw = E[i, L.E_GM + 8] + E[i, L.E_WHITE + 8]
-    ew, ex, ey, ez = euler_to_quat(roll, pitch, yaw)  # the error, in the body frame
+    if (roll == E[i, L.E_ATT_IN] and pitch == E[i, L.E_ATT_IN + 1]
+            and yaw == E[i, L.E_ATT_IN + 2]):  # the same angles: the same quaternion, no trig
+        ew, ex, ey, ez = E[i, L.E_ATT_Q], E[i, L.E_ATT_Q + 1], E[i, L.E_ATT_Q + 2], E[i, L.E_ATT_Q + 3]
+    else:
+        ew, ex, ey, ez = euler_to_quat(roll, pitch, yaw)  # the error, in the body frame
+        E[i, L.E_ATT_IN], E[i, L.E_ATT_IN + 1], E[i, L.E_ATT_IN + 2] = roll, pitch, yaw
+        E[i, L.E_ATT_Q], E[i, L.E_ATT_Q + 1], E[i, L.E_ATT_Q + 2], E[i, L.E_ATT_Q + 3] = (
+            ew, ex, ey, ez)
     qw, qx, qy, qz = qmul(X[i, L.QW], X[i, L.QX], X[i, L.QY], X[i, L.QZ], ew, ex, ey, ez)
     XE[i, L.QW], XE[i, L.QX], XE[i, L.QY], XE[i, L.QZ] = qw, qx, qy, qz
 
