@@ -8,6 +8,7 @@ from collections.abc import Callable
 import numpy as np
 from pymavlink.dialects.v20 import common as mav
 
+from sitl import layout as L
 from sitl.batch import Setpoints, fly, make_engine
 from sitl.engine import Engine
 from sitl.estimate import parse_estimate
@@ -64,9 +65,10 @@ def server_step(sim_s: float) -> float:
     return sim_s / best_of(3, once)
 
 
-def batch(n: int, sim_s: float, threads: int, estimate: str = "ideal") -> float:
+def batch(n: int, sim_s: float, threads: int, estimate: str = "ideal", draws: bool = True) -> float:
     """Vehicle-seconds per wall second: n faulty vehicles along a line, 20 Hz setpoints, flying
-    on estimates of `estimate` (ideal: the truth)."""
+    on estimates of `estimate` (ideal: the truth); without `draws` the estimator's updates (the
+    noise stream) are off and the estimate is formed from the errors it started with."""
     def line(t: float) -> Setpoints:
         return Setpoints(position=[0.5 * t, 0.0, -1.0], velocity=[0.5, 0.0, 0.0])
 
@@ -77,6 +79,8 @@ def batch(n: int, sim_s: float, threads: int, estimate: str = "ideal") -> float:
         e.threads = threads
         if estimate != "ideal":
             e.set_estimate(parse_estimate(estimate), seed=np.arange(n))
+            if not draws:
+                e.state.est_p[:, L.EP_ON] = 0.0
         t = time.perf_counter()
         fly(e, reference=line, duration_s=sim_s, setpoint_rate_hz=20.0)
         return time.perf_counter() - t
@@ -95,12 +99,17 @@ def run(quick: bool = False) -> dict[str, float]:
         "batch_1000_vision_vehicle_s_per_s_1_thread": batch(1000, 10.0 * scale, 1, "vision"),
         "batch_1000_vision_50ms_vehicle_s_per_s_1_thread": batch(1000, 10.0 * scale, 1,
                                                                  "vision@50ms"),
+        "batch_1000_vision_no_draws_vehicle_s_per_s_1_thread": batch(1000, 10.0 * scale, 1,
+                                                                     "vision", draws=False),
     }
     # issue 12: within 20 % of the truth-only engine, compared within one run (shared machine)
     out["batch_vision_vs_ideal"] = (out["batch_1000_vision_vehicle_s_per_s_1_thread"]
                                     / out["batch_1000_vehicle_s_per_s_1_thread"])
     out["batch_vision_50ms_vs_ideal"] = (out["batch_1000_vision_50ms_vehicle_s_per_s_1_thread"]
                                          / out["batch_1000_vehicle_s_per_s_1_thread"])
+    out["batch_vision_no_draws_vs_ideal"] = (
+        out["batch_1000_vision_no_draws_vehicle_s_per_s_1_thread"]
+        / out["batch_1000_vehicle_s_per_s_1_thread"])
     out["batch_thread_scaling"] = (out["batch_1000_vehicle_s_per_s_2_threads"]
                                    / out["batch_1000_vehicle_s_per_s_1_thread"])
     print("engine (500 Hz physics, hummingbird, px4 profile, one weak rotor):")
@@ -117,6 +126,7 @@ def run(quick: bool = False) -> dict[str, float]:
          "vehicle-s/s"),
         ("vision / ideal throughput", "batch_vision_vs_ideal", "x"),
         ("vision@50ms / ideal throughput", "batch_vision_50ms_vs_ideal", "x"),
+        ("vision without its noise draws / ideal", "batch_vision_no_draws_vs_ideal", "x"),
     ]
     for label, key, unit in rows:
         print(f"  {label:46} {out[key]:9.2f} {unit}", flush=True)
