@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import argparse
 import logging
+import os
 import sys
 from collections.abc import Sequence
 from pathlib import Path
@@ -670,6 +671,13 @@ def main(argv: Sequence[str] | None = None) -> int:
     except (FileError, ValueError, FileNotFoundError, RuntimeError) as exc:  # incl. FlightError
         print(f"companion: {exc}", file=sys.stderr)
         return 2
+    except BrokenPipeError:
+        # the reader left (`companion models list | head`): nothing more to say. stdout is
+        # pointed at devnull so the interpreter's flush at exit does not raise again (the
+        # recipe of Python's signal documentation)
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+        return 1
 
 
 if __name__ == "__main__":

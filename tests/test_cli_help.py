@@ -4,6 +4,9 @@ the old option spellings still accepted, with a warning."""
 from __future__ import annotations
 
 import argparse
+import os
+import subprocess
+import sys
 from collections.abc import Iterator
 from pathlib import Path
 
@@ -134,3 +137,16 @@ def test_the_fleet_starts_its_companions_with_the_current_spellings(
     args = companion_parser().parse_args(cmd[cmd.index("fly"):])
     assert (args.fc, args.speed) == ("pd", 2.0)
     assert capsys.readouterr().err == ""
+
+
+def test_a_reader_that_left_ends_the_output_quietly() -> None:
+    """`companion models list | head`: the pipe's reader gone, no traceback, exit 1."""
+    r, w = os.pipe()
+    os.close(r)  # every write to w now fails with EPIPE
+    try:
+        done = subprocess.run([sys.executable, "-m", "companion", "models", "list"], stdout=w,
+                              stderr=subprocess.PIPE, text=True, timeout=120, check=False)
+    finally:
+        os.close(w)
+    assert done.returncode == 1, done.stderr
+    assert "Traceback" not in done.stderr, done.stderr
