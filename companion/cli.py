@@ -7,7 +7,6 @@ from __future__ import annotations
 
 import argparse
 import logging
-import os
 import sys
 from collections.abc import Sequence
 from pathlib import Path
@@ -20,6 +19,7 @@ from mtcommon.argparsing import (
     add_deprecated,
     add_version,
     check_required,
+    reader_left,
 )
 from mtcommon.yamlio import FileError
 
@@ -671,13 +671,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     except (FileError, ValueError, FileNotFoundError, RuntimeError) as exc:  # incl. FlightError
         print(f"companion: {exc}", file=sys.stderr)
         return 2
-    except BrokenPipeError:
-        # the reader left (`companion models list | head`): nothing more to say. stdout is
-        # pointed at devnull so the interpreter's flush at exit does not raise again (the
-        # recipe of Python's signal documentation)
-        devnull = os.open(os.devnull, os.O_WRONLY)
-        os.dup2(devnull, sys.stdout.fileno())
-        return 1
+    except BrokenPipeError:  # the reader left (`companion models list | head`)
+        return reader_left()
 
 
 if __name__ == "__main__":

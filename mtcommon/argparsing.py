@@ -4,6 +4,7 @@ deprecated option spellings kept working."""
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 import textwrap
 from collections.abc import Sequence
@@ -84,3 +85,12 @@ def check_required(parser: argparse.ArgumentParser, args: argparse.Namespace) ->
             delattr(args, key)
             if getattr(args, key.removeprefix(_REQUIRED), None) is None:
                 parser.error(f"the following arguments are required: {spelling}")
+
+
+def reader_left() -> int:
+    """After a BrokenPipeError on stdout (`sitl params | head`): stdout pointed at devnull so the
+    interpreter's flush at exit does not raise again (the recipe of Python's signal
+    documentation); the exit status to return."""
+    devnull = os.open(os.devnull, os.O_WRONLY)
+    os.dup2(devnull, sys.stdout.fileno())
+    return 1

@@ -12,7 +12,7 @@ import time
 from collections.abc import Sequence
 from pathlib import Path
 
-from mtcommon.argparsing import HelpFormatter, add_deprecated, add_version
+from mtcommon.argparsing import HelpFormatter, add_deprecated, add_version, reader_left
 from mtcommon.yamlio import ParamsError
 from sitl.estimate import IDEAL, EstimateProfile, estimate_label, parse_estimate
 from sitl.faults import Fault, load_scenario, parse_fault_spec, scenario_estimate
@@ -192,16 +192,23 @@ async def _serve(o: ServerOptions) -> int:
     return 0
 
 
+def _params(path: Path | None) -> int:
+    table = load_param_table(path)
+    for name in table:
+        spec = table.spec(name)
+        kind = "int" if spec.param_type == MAV_PARAM_TYPE_INT32 else "float"
+        ro = " (read-only)" if spec.readonly else ""
+        print(f"{name:16} {kind:5} {spec.default:>10g} {spec.unit:5} {spec.description}{ro}")
+    return 0
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     if args.command == "params":
-        table = load_param_table(args.file)
-        for name in table:
-            spec = table.spec(name)
-            kind = "int" if spec.param_type == MAV_PARAM_TYPE_INT32 else "float"
-            ro = " (read-only)" if spec.readonly else ""
-            print(f"{name:16} {kind:5} {spec.default:>10g} {spec.unit:5} {spec.description}{ro}")
-        return 0
+        try:
+            return _params(args.file)
+        except BrokenPipeError:  # the reader left (`sitl params | head`)
+            return reader_left()
     logging.basicConfig(level=args.log_level, stream=sys.stderr,
                         format="%(asctime)s %(levelname)s %(name)s: %(message)s")
     try:

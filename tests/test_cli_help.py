@@ -139,12 +139,13 @@ def test_the_fleet_starts_its_companions_with_the_current_spellings(
     assert capsys.readouterr().err == ""
 
 
-def test_a_reader_that_left_ends_the_output_quietly() -> None:
-    """`companion models list | head`: the pipe's reader gone, no traceback, exit 1."""
+@pytest.mark.parametrize("argv", [["companion", "models", "list"], ["sitl", "params"]])
+def test_a_reader_that_left_ends_the_output_quietly(argv: list[str]) -> None:
+    """`companion models list | head`, `sitl params | head`: the reader gone, no traceback."""
     r, w = os.pipe()
     os.close(r)  # every write to w now fails with EPIPE
     try:
-        done = subprocess.run([sys.executable, "-m", "companion", "models", "list"], stdout=w,
+        done = subprocess.run([sys.executable, "-m", *argv], stdout=w,
                               stderr=subprocess.PIPE, text=True, timeout=120, check=False)
     finally:
         os.close(w)
