@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import asyncio
 import os
+import re
 import signal
 import socket
 import subprocess
@@ -252,8 +253,12 @@ async def test_a_full_disk_mid_flight_ends_in_hold(tmp_path: Path) -> None:
     assert ended.value.exit_code == 6
     assert "the flight log" in str(ended.value)
     assert "No space left on device" in str(ended.value)
-    assert str(ended.value).endswith("commanded Hold")
-    assert (mode, armed) == (FlightMode.AUTO_LOITER, True)
+    # Hold, or Land where the flood swallowed the Hold requests (the CI once lost all four of
+    # MAVSDK's tries): the supervisor retries while telemetry arrives (tests/test_safe_action.py)
+    done = re.search(r": commanded (Hold|Land)", str(ended.value))
+    assert done, ended.value
+    shown = {"Hold": FlightMode.AUTO_LOITER, "Land": FlightMode.AUTO_LAND}[done.group(1)]
+    assert (mode, armed) == (shown, True)
 
 
 async def test_a_control_task_that_dies_ends_in_hold(tmp_path: Path,
@@ -371,8 +376,12 @@ async def test_a_hostile_setpoint_flood_off_the_path_ends_in_hold(tmp_path: Path
     assert ended.value.kind == "corridor", ended.value
     assert ended.value.exit_code == 5
     assert "left the 1 m corridor about the path" in str(ended.value)
-    assert str(ended.value).endswith("commanded Hold")
-    assert (mode, armed) == (FlightMode.AUTO_LOITER, True)
+    # Hold, or Land where the flood swallowed the Hold requests (the CI once lost all four of
+    # MAVSDK's tries): the supervisor retries while telemetry arrives (tests/test_safe_action.py)
+    done = re.search(r": commanded (Hold|Land)", str(ended.value))
+    assert done, ended.value
+    shown = {"Hold": FlightMode.AUTO_LOITER, "Land": FlightMode.AUTO_LAND}[done.group(1)]
+    assert (mode, armed) == (shown, True)
 
 
 # ---------------------------------------------------------------- kill -9

@@ -15,8 +15,10 @@ disarm, is obeyed, never fought, as PX4's offboard examples expect.
 
 from __future__ import annotations
 
+import asyncio
 import contextlib
 import errno
+import itertools
 import logging
 import os
 import textwrap
@@ -37,6 +39,13 @@ log = logging.getLogger("companion.supervisor")
 # A backstop only: MAVSDK answers TIMEOUT itself after its retries (about 1.7 s, measured), and a
 # call abandoned before that deadlocks MAVSDK's teardown (the executor thread never returns).
 COMMAND_TIMEOUT_S = 10.0
+# wall s: a safe action is retried this long while telemetry arrives (its requests lost in a
+# flood, not refused for good); MAVSDK's own retries take about 1.7 s per request, so 3-5 tries
+SAFE_ACTION_BUDGET_S = 8.0
+SAFE_ACTION_TRIES = 8  # requests at most, however fast they fail
+RETRY_PAUSE_S = 0.1  # wall s between a failed request and the next: never a tight loop
+HEARD_S = 1.5  # wall s: telemetry this recent means the link works (the link-lost limit's default)
+SAFE_MODES = frozenset({"HOLD", "LAND"})  # MAVSDK's names: what Hold or Land would show
 HEARTBEAT_WAIT_S = 1.3  # wall s: PX4 (and the SITL) send HEARTBEAT at 1 Hz of wall time
 REASON_WINDOW_S = 5.0  # wall s: the autopilot's warnings this recent explain an ending
 PRESSED_DOWN_M = 0.2  # m: a setpoint this far below a vehicle on the ground drove it there
@@ -219,20 +228,55 @@ class Supervisor:
         return self.ended
 
     async def _command(self, action: str) -> str:
-        """Hold or Land, the other if that one is refused (not if it went unanswered: the link
-        is gone, and a second request would only wait as long again); what was done."""
+        """Hold or Land, then the other, again and again while the autopilot is still heard,
+        for at most SAFE_ACTION_BUDGET_S; what was done.
+
+        An unanswered request is retried only while telemetry still arrives: then the link
+        works and the request or its ack was lost (a flood of someone else's messages fills
+        the autopilot's receive buffer, a lossy radio); from an autopilot that is silent, a
+        second request would only wait as long again. A mode change whose ack was lost shows
+        in the next HEARTBEAT: a vehicle that shows Hold or Land is not asked again."""
         from companion.flight.link import LinkError  # noqa: PLC0415 - link imports MAVSDK
 
-        errors: list[str] = []
-        for a in ("hold", "land") if action == "hold" else ("land", "hold"):
+        failed: dict[str, int] = {}  # each distinct failure and how often, in order
+        refused: set[str] = set()  # answered with a refusal: not asked again
+        deadline = time.monotonic() + SAFE_ACTION_BUDGET_S
+        order = ("hold", "land") if action == "hold" else ("land", "hold")
+        tries = 0
+        for a in itertools.cycle(order):
+            if a in refused:
+                continue
+            if tries:
+                await asyncio.sleep(RETRY_PAUSE_S)
+            tries += 1
             try:
                 if a == "hold":
                     await self.fc.hold(request_timeout_s=COMMAND_TIMEOUT_S)
                 else:
                     await self.fc.land(wait=False, request_timeout_s=COMMAND_TIMEOUT_S)
-                return f"commanded {a.capitalize()}" + (f" ({errors[0]})" if errors else "")
+                return f"commanded {a.capitalize()}" + _failures(failed)
             except Exception as exc:
-                errors.append(f"{a.capitalize()} failed: {exc}")
-                if isinstance(exc, LinkError) and exc.unanswered:
+                what = f"{a.capitalize()} failed: {exc}"
+                failed[what] = failed.get(what, 0) + 1
+                shown = self.fc.cells.flight_mode
+                if shown in SAFE_MODES:  # the mode changed, its ack was lost
+                    return f"commanded {a.capitalize()}{_failures(failed)}; the autopilot " \
+                           f"shows {shown}"
+                unanswered = isinstance(exc, LinkError) and exc.unanswered
+                if not unanswered:
+                    refused.add(a)
+                if len(refused) == 2 or (unanswered and not self._heard()) \
+                        or time.monotonic() > deadline or tries >= SAFE_ACTION_TRIES:
                     break
-        return "no safe action could be commanded (" + "; ".join(errors) + ")"
+        return "no safe action could be commanded (" + _failures(failed)[2:-1] + ")"
+
+    def _heard(self) -> bool:
+        """Whether the autopilot's position telemetry still arrives (the link is up)."""
+        return time.monotonic() - self.fc.cells.position_at < HEARD_S
+
+
+def _failures(failed: dict[str, int]) -> str:
+    """" (Hold failed: ...; Land failed: ... (x2))", or "" with nothing failed."""
+    if not failed:
+        return ""
+    return " (" + "; ".join(w + (f" (x{n})" if n > 1 else "") for w, n in failed.items()) + ")"
