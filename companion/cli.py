@@ -54,11 +54,20 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def _add_dataset(sub: Any) -> None:
-    d = _parser(sub, "dataset", help="fly training references under training faults (SITL batch)")
-    d.add_argument("--spec", type=Path, required=True,
+    d = _parser(sub, "dataset", help="fly training references under training faults (SITL "
+                "batch), or make a dataset from flights flown (--from-log)")
+    d.add_argument("--spec", type=Path,
                    help="a dataset spec: tasks (faults) and trajectories: a shipped one's name "
                    "(params/datasets/: paper-table1, broad, ...) or a file")
     add_deprecated(d, "--faults", "--spec")
+    d.add_argument("--from-log", type=Path, nargs="+", metavar="LOG",
+                   help="instead of --spec: the companion's flight logs (.csv) and PX4 ULogs "
+                   "(.ulg, Offboard stretches) of a vehicle, for `train --init` (docs/learning.md)")
+    d.add_argument("--task", help="with --from-log: one task name for all logs (default: per "
+                   "vehicle and fault of a flight log, per file of a ULog)")
+    d.add_argument("--rate", type=float, default=20.0,
+                   help="with --from-log: the sample rate (Hz) ULogs are resampled at (flight "
+                   "logs keep their own)")
     d.add_argument("--out", type=Path, required=True, help="dataset directory to write")
     d.add_argument("--fc", help="override the spec's flight-controller profile (px4, pd)")
     d.add_argument("--airframe", help="override the spec's airframe (hummingbird, x500, a file), "
@@ -79,6 +88,9 @@ def _add_train(sub: Any) -> None:
     t.add_argument("--iterations", type=int, help="override params/learning.yaml")
     t.add_argument("--config", type=Path, help="another learning.yaml")
     t.add_argument("--seed", type=int, help="override the config's seed")
+    t.add_argument("--init", help="fine-tune: start from this model (a shipped name or a "
+                   "directory; its feature set, mode and normalization are kept) and meta-train "
+                   "on --data, e.g. a dataset of your vehicle's flights (dataset --from-log)")
 
 
 def _add_predict_report(sub: Any) -> None:
@@ -277,6 +289,10 @@ def _add_px4_compare(sub: Any) -> None:
                     "shared/px4-sih/px4-sih beside a parent folder)")
     pc.add_argument("--sitl-args", default="", help="more `sitl run` arguments, e.g. "
                     "'--estimate vision'")
+    pc.add_argument("--model", type=Path, help="the model `best` flies (`fly --model`; default: "
+                    "the shipped one), e.g. one fine-tuned on your flights (train --init)")
+    pc.add_argument("--keep", type=Path, help="keep the flight logs and truth files in this "
+                    "directory (for `dataset --from-log`); default: removed at the end")
     pc.add_argument("--out", type=Path, default=Path("out/px4-compare.md"), help="the table")
 
 
@@ -291,6 +307,20 @@ def _dataset(args: argparse.Namespace) -> int:
     from companion.learning.dataset import generate, load_spec
     from mtcommon.data import resolve
 
+    if (args.spec is None) == (args.from_log is None):
+        raise ValueError("dataset: give exactly one of --spec (fly a spec in the SITL) or "
+                         "--from-log (flights flown)")
+    if args.from_log is not None:
+        from companion.learning.logdata import dataset_from_logs
+
+        ds = dataset_from_logs(args.from_log, name=args.out.name, task=args.task, rate_hz=args.rate)
+        ds.save(args.out)
+        for line in ds.meta["cut"]:
+            print(f"companion: {line}", file=sys.stderr)
+        print(f"companion: dataset {args.out.name}: {len(ds.meta['tasks'])} task(s), "
+              f"{ds.n_flights} stretches, {ds.meta['simulated_s']:.0f} s of flight from "
+              f"{len(args.from_log)} log(s) -> {args.out}")
+        return 0
     spec = load_spec(resolve("datasets", args.spec))
     ds = generate(spec, fc=args.fc, vehicle=args.airframe, seed=args.seed)
     ds.save(args.out)
@@ -312,8 +342,18 @@ def _train(args: argparse.Namespace) -> int:
     if args.seed is not None:
         cfg = replace(cfg, seed=args.seed)
     ds = load_dataset(args.data)
+    init, init_from = None, None
+    if args.init is not None:
+        from companion.learning.model import load_model
+        from mtcommon.data import data_path
+
+        given = Path(args.init)
+        init_from = given if given.exists() else data_path(Path("params/models") / given)
+        init = load_model(init_from)
+        args.features, args.mode = init.features.name, init.adaptation.mode
     model = train_model(ds, cfg, features=args.features, mode=args.mode,
-                        iterations=args.iterations, progress=sys.stderr.isatty())
+                        iterations=args.iterations, progress=sys.stderr.isatty(), init=init,
+                        init_from=None if init_from is None else str(init_from))
     model.save(args.out)
     for line in ds.cleaning:
         print(f"companion: dataset cleaning: {line}", file=sys.stderr)
@@ -637,8 +677,13 @@ def _px4_compare(args: argparse.Namespace) -> int:
             raise ValueError(f"unknown {what} {unknown[0]!r}: one of {', '.join(known)}")
     if args.runs < 1:
         raise ValueError(f"--runs must be at least 1, got {args.runs}")
+    if args.model is not None and "paper" in methods:
+        raise ValueError("--model is the model `best` flies: leave paper out of --methods "
+                         "(it flies its own feature set)")
     flights = compare(autopilots, conditions, methods, args.runs, _mission_file(Path(args.mission)),
-                      args.instance, args.px4_sih or find_px4_sih(), shlex.split(args.sitl_args))
+                      args.instance, args.px4_sih or find_px4_sih(), shlex.split(args.sitl_args),
+                      fly_args=() if args.model is None else ("--model", str(args.model)),
+                      keep=args.keep)
     text = (f"Mission {args.mission}, {args.runs} flight(s) per cell (medians); deviations in "
             "cm from the mission's path, on the ground truth and on the estimate the companion "
             f"flew on; each flight on a fresh boot, with a {CORRIDOR_M:g} m corridor.\n\n"

@@ -11,6 +11,7 @@ import time
 from dataclasses import replace
 from pathlib import Path
 
+import numpy as np
 import pytest
 from pymavlink.dialects.v20 import common as mav
 
@@ -18,6 +19,7 @@ from companion.evaluation.evaluate import evaluate
 from companion.flight import link as link_module
 from companion.flight.flightlog import read_log
 from companion.flight.fly import FlightConfig, FlightError, fly, prepare
+from companion.learning.logdata import dataset_from_logs
 from companion.mission import load_mission
 from companion.tracker import Command, Tracker
 from sitl.mavlink.modes import FlightMode
@@ -59,6 +61,16 @@ async def test_the_paper_mission_under_f1star_uncorrected_with_the_rule_and_with
     # the same rule with the same tuned gains as the evaluator's row (measured 4.60 against
     # 4.47 cm); the bound catches a different rule or gains, not the timing
     assert 0.5 * rows[0].avg_dev_cm <= rule.avg_dev_cm <= 2.0 * rows[0].avg_dev_cm
+    # the three logs as a dataset of this vehicle (dataset --from-log): cut only where a step
+    # went missing (a late step on a loaded machine), each value as logged
+    logs = [results[m].log for m in ("none", "rule", "best")]
+    ds = dataset_from_logs(logs, name="e2e")
+    assert ds.task_names == ["hummingbird/F1star"]
+    logged = [read_log(log)[1] for log in logs]
+    assert ds.n_flights >= 3
+    assert len(ds.arrays["t"]) >= 0.9 * sum(len(c["t"]) for c in logged), ds.meta["cut"]
+    first = ds.flight(0)
+    np.testing.assert_allclose(first["sp"][:, 0], logged[0]["r_x"][: len(first["sp"])])
 
 
 def compare_with_the_evaluator(scenario: str, none_cm: float, best_cm: float) -> None:

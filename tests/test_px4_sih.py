@@ -15,6 +15,8 @@ import pytest
 
 from companion.evaluation.px4compare import compare, table
 from companion.flight.px4sih import find_px4_sih
+from companion.learning.dataset import DatasetError
+from companion.learning.logdata import dataset_from_logs
 
 pytestmark = pytest.mark.mavlink
 ROOT = Path(__file__).resolve().parents[1]
@@ -23,13 +25,14 @@ WEAK_ROTOR = "rotor 3 at 70 %, set before take-off"
 
 
 @pytest.mark.serial  # PX4 SIH flies in real time: alone, not beside another worker's flights
-def test_best_beats_uncorrected_on_px4_with_a_weak_rotor() -> None:
+def test_best_beats_uncorrected_on_px4_with_a_weak_rotor(tmp_path: Path) -> None:
     """Rotor 3 at 70 % (CA_ROTOR2_CT scaled by 1/0.7: the allocator over-estimates it, which to
     the controller is a rotor at 70 %), set before take-off, RTK-grade GNSS."""
     script = find_px4_sih()
     if script is None:
         pytest.skip("PX4 SIH not found: set PX4_SIH to the px4-sih script (../shared/px4-sih/)")
-    flights = compare(["px4-rtk"], [WEAK_ROTOR], ["none", "best"], 1, SLALOM, 9, script)
+    flights = compare(["px4-rtk"], [WEAK_ROTOR], ["none", "best"], 1, SLALOM, 9, script,
+                      keep=tmp_path)
     print(table(flights, ["px4-rtk"]))
     none, best = flights
     for f in flights:
@@ -43,6 +46,13 @@ def test_best_beats_uncorrected_on_px4_with_a_weak_rotor() -> None:
     # sees (the floor): measured 31.2 against 17.2 cm, and in CI 20.2 against 21.8 with the
     # estimate 7.3 and 14.6 cm off the truth. Never worse than uncorrected by more than that.
     assert best.truth.avg_dev_cm < none.truth.avg_dev_cm + best.truth.est_error_p50_cm
+    # the flights kept (--keep) as a dataset of this vehicle, from the companion's logs; PX4's
+    # own ULog at its default logger profile holds trajectory_setpoint at 5 Hz: refused, saying so
+    ds = dataset_from_logs(sorted(tmp_path.rglob("*.csv")), name="px4")
+    assert ds.n_flights >= 2
+    assert ds.meta["dt"] == pytest.approx(0.05)
+    with pytest.raises(DatasetError, match=r"trajectory_setpoint logged at 5\.0 Hz, under the 20 Hz"):
+        dataset_from_logs(sorted(tmp_path.rglob("*.ulg"))[:1], name="px4")
 
 
 def test_our_sitl_scored_on_its_truth_log_as_px4_on_its_ulog() -> None:

@@ -10,6 +10,7 @@ SIH's rare phantom take-off: EKF2 believes it flew, the vehicle stayed down) is 
 
 from __future__ import annotations
 
+import contextlib
 import math
 import statistics
 import subprocess
@@ -140,7 +141,7 @@ class Autopilot:
 
 
 def fly_once(ap: Autopilot, condition: Condition, method: str, mission: Path,
-             log_dir: Path) -> tuple[Path, Path]:
+             log_dir: Path, fly_args: Sequence[str] = ()) -> tuple[Path, Path]:
     """One boot, one `companion fly`: its log and the truth file."""
     ap.start()
     try:
@@ -153,7 +154,8 @@ def fly_once(ap: Autopilot, condition: Condition, method: str, mission: Path,
                 gcs.set(before)
             cmd = [sys.executable, "-m", "companion", "fly", str(mission), "--url", ap.url,
                    "--fc", "px4", "--method", method, "--log", str(log_dir),
-                   "--speed", f"{ap.time_scale:g}", "--corridor-m", f"{CORRIDOR_M:g}"]
+                   "--speed", f"{ap.time_scale:g}", "--corridor-m", f"{CORRIDOR_M:g}",
+                   *(fly_args if method == "best" else ())]
             proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
                                     text=True)
             assert proc.stdout is not None
@@ -192,25 +194,33 @@ def score_flight(log: Path, truth_file: Path, mission: Path) -> tuple[TruthScore
 
 def compare(autopilots: Sequence[str], conditions: Sequence[str], methods: Sequence[str],
             runs: int, mission: Path, instance: int, px4_script: Path | None,
-            sitl_args: Sequence[str] = (), say: Callable[[str], None] = print) -> list[Flight]:
+            sitl_args: Sequence[str] = (), say: Callable[[str], None] = print, *,
+            fly_args: Sequence[str] = (), keep: Path | None = None) -> list[Flight]:
+    """Every cell's flights. `fly_args` go to `companion fly` of `best` (a `--model`); with
+    `keep`, the flight logs and truth files stay there (a dataset of them: `companion dataset
+    --from-log`), else in a directory removed at the end."""
     flights: list[Flight] = []
-    with tempfile.TemporaryDirectory(prefix="px4-compare-") as tmp:
+    with contextlib.ExitStack() as stack:
+        tmp = str(keep) if keep is not None else \
+            stack.enter_context(tempfile.TemporaryDirectory(prefix="px4-compare-"))
         for kind in autopilots:
             ap = Autopilot(kind, Path(tmp) / kind, instance, px4_script, sitl_args)
             for cname in conditions:
                 for method in methods:
                     for run in range(runs):
-                        flights.append(_believed(ap, CONDITIONS[cname], method, mission,
-                                                 Path(tmp) / kind / f"{len(flights)}-{run}", say))
+                        work = Path(tmp) / kind / f"{len(flights)}-{run}"
+                        flights.append(_believed(ap, CONDITIONS[cname], method, mission, work,
+                                                 say, fly_args))
     return flights
 
 
 def _believed(ap: Autopilot, condition: Condition, method: str, mission: Path, work: Path,
-              say: Callable[[str], None]) -> Flight:
+              say: Callable[[str], None], fly_args: Sequence[str] = ()) -> Flight:
     why = ""
     for attempt in range(TRIES):
         try:
-            log, truth_file = fly_once(ap, condition, method, mission, work / str(attempt))
+            log, truth_file = fly_once(ap, condition, method, mission, work / str(attempt),
+                                       fly_args)
         except (RuntimeError, OSError, IndexError) as exc:  # incl. Px4SihError, FlightError
             why = str(exc).splitlines()[0]
             say(f"{ap.kind} / {condition.name} / {method}: the flight failed ({exc}); again")

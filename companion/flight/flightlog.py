@@ -46,6 +46,7 @@ from companion.tracker import Command
 
 Array = npt.NDArray[np.float64]
 VECTORS = ("p", "v", "pd", "vd", "r", "rv", "pred", "val", "d")
+MAX_LOG_BYTES = 512 * 1024 * 1024  # a 20 Hz log grows by about 0.5 kB per step
 COLUMNS = ["t", "wall_s", *[f"{n}_{a}" for n in VECTORS for a in "xyz"], "valid", "relearn",
            "fallback", "phase", "step_ms", "late_ms", "latency_ms", "age_ms",
            "fc_time_s"]
@@ -130,25 +131,46 @@ class FlightLog:
 
 
 def read_log(path: Path) -> tuple[dict[str, str], dict[str, np.ndarray]]:
-    """Header and columns (floats; NaN where empty; phase as strings)."""
+    """Header and columns (floats; NaN where empty; phase as strings). A file may come from
+    anywhere (a user's logs become a dataset): bounded in size, and every bad row is named by
+    its line, as ValueError."""
+    try:
+        size = path.stat().st_size
+    except OSError as exc:
+        raise ValueError(f"{path}: cannot read ({exc.strerror or exc})") from None
+    if size > MAX_LOG_BYTES:
+        raise ValueError(f"{path}: {size} bytes, more than a flight log's {MAX_LOG_BYTES} "
+                         "(over 10 h at 20 Hz): refused unread")
     meta: dict[str, str] = {}
-    with path.open() as f:
-        lines = f.read().splitlines()
-    body = []
-    for line in lines:
+    try:
+        with path.open(encoding="utf-8") as f:
+            lines = f.read().splitlines()
+    except (OSError, UnicodeDecodeError) as exc:
+        raise ValueError(f"{path}: not a readable text file ({exc})") from None
+    body: list[tuple[int, str]] = []
+    for n, line in enumerate(lines, 1):
         if line.startswith("# "):
             k, _, v = line[2:].partition(": ")
             meta[k] = v
         else:
-            body.append(line)
-    rows = list(csv.reader(body))
+            body.append((n, line))
+    rows = list(csv.reader(line for _, line in body))
     if not rows or rows[0] != COLUMNS:
         raise ValueError(f"{path}: not a companion flight log (unexpected columns)")
-    cols: dict[str, np.ndarray] = {}
-    for j, name in enumerate(COLUMNS):
-        values = [r[j] for r in rows[1:]]
-        if name == "phase":
-            cols[name] = np.array(values)
-        else:
-            cols[name] = np.array([float(x) if x != "" else np.nan for x in values])
+    phase = COLUMNS.index("phase")
+    values = np.full((len(rows) - 1, len(COLUMNS)), np.nan)
+    for i, row in enumerate(rows[1:]):
+        line_no = body[i + 1][0]
+        if len(row) != len(COLUMNS):
+            raise ValueError(f"{path}:{line_no}: {len(row)} fields, expected {len(COLUMNS)} "
+                             "(a row cut off?)")
+        for j, x in enumerate(row):
+            if j != phase and x != "":
+                try:
+                    values[i, j] = float(x)
+                except ValueError:
+                    raise ValueError(f"{path}:{line_no}: {COLUMNS[j]} is {x[:40]!r}, not a "
+                                     "number") from None
+    cols = {name: values[:, j] for j, name in enumerate(COLUMNS) if j != phase}
+    cols["phase"] = np.array([r[phase] for r in rows[1:]])
     return meta, cols

@@ -14,8 +14,12 @@ from companion.learning.prediction import adaptation_loss, split_validation, tun
 
 
 def train_model(ds: Dataset, cfg: LearningConfig, *, features: str, mode: str,
-                iterations: int | None = None, progress: bool = False) -> Model:
-    """Meta-train (or pretrain) on the dataset's tasks; every 5th flight is held for validation."""
+                iterations: int | None = None, progress: bool = False,
+                init: Model | None = None, init_from: str | None = None) -> Model:
+    """Meta-train (or pretrain) on the dataset's tasks; every 5th flight is held for validation.
+    With `init` (fine-tuning), training starts from that model, its normalization kept, and
+    the best checkpoint on the held-out flights is kept, the start included: a fine-tuned
+    model is never worse than its start where it is measured."""
     fs = feature_set(features)
     train, val = split_validation(ds.samples(fs))
     k = cfg.support
@@ -23,9 +27,10 @@ def train_model(ds: Dataset, cfg: LearningConfig, *, features: str, mode: str,
     def validate(m: Model) -> float:
         return adaptation_loss(m, val, k, 60, cfg.seed, span=cfg.query_span)
 
-    init = None
     metrics: dict[str, float] = {}
-    if mode != "pretrain" and cfg.init == "pretrain":
+    if init is not None:
+        metrics["init_validation_adapted"] = validate(init)
+    elif mode != "pretrain" and cfg.init == "pretrain":
         init, pre = meta_train(train, fs, cfg, "pretrain", dt=ds.dt, iterations=iterations,
                                progress=progress)
         metrics["pretrain_final_loss"] = pre["final_loss"]
@@ -48,7 +53,8 @@ def train_model(ds: Dataset, cfg: LearningConfig, *, features: str, mode: str,
             "dataset": ds.meta.get("name"), "dataset_created": ds.meta.get("created"),
             "dataset_revision": ds.meta.get("code_revision"), "fc": ds.meta.get("fc"),
             "vehicle": ds.meta.get("vehicle"), "tasks": ds.meta.get("tasks"),
-            "mode": mode, "config": asdict(cfg) | ({"iterations": iterations} if iterations else {}),
+            "mode": mode, "init": init_from,
+            "config": asdict(cfg) | ({"iterations": iterations} if iterations else {}),
             "code_revision": code_revision(),
             "created": dt_.datetime.now(dt_.UTC).isoformat(timespec="seconds"),
             "cleaning": ds.cleaning,
