@@ -18,7 +18,7 @@ from companion.flight.flightlog import FlightLog
 from companion.learning import logdata
 from companion.learning.dataset import DatasetError, load_dataset
 from companion.learning.logdata import MIN_STEPS, dataset_from_logs
-from companion.tracker import Command
+from companion.tracker import Command, Phase
 
 DT = 0.05
 ACCEL = np.array([0.4, -0.2, 0.0])  # m/s^2: the reference's constant acceleration
@@ -42,7 +42,7 @@ def write_log(path: Path, n: int, *, rate_hz: float = 20.0, fault: str = "F1star
             p = np.full(3, np.nan)
         nan3 = np.full(3, np.nan)
         cmd = Command(t, p_d + 0.002, v_d, p_d, v_d, np.full(3, 0.002), nan3, nan3, nan3, None,
-                      False, False, "uncorrected")
+                      False, False, Phase.UNCORRECTED)
         log.step(cmd, p, ACCEL * t, relearned=False, step_ms=0.1, late_ms=0.0, latency_ms=1.0)
     log.close()
     return path
