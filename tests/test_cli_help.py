@@ -15,7 +15,7 @@ import pytest
 from companion.cli import build_parser as companion_parser
 from companion.cli import main as companion_main
 from companion.fleet import FleetConfig, _companion_cmd
-from mtcommon.argparsing import version
+from mtcommon.argparsing import add_deprecated, check_required, version
 from sitl.cli import build_parser as sitl_parser
 
 PARSERS = {"sitl": sitl_parser, "companion": companion_parser}
@@ -114,10 +114,26 @@ def test_an_airframe_is_one_spelling_in_sitl_and_companion(capsys: pytest.Captur
 
 def test_a_required_option_is_required_under_either_spelling(
         capsys: pytest.CaptureFixture[str]) -> None:
+    parser = argparse.ArgumentParser(prog="tool")
+    parser.add_argument("--spec", required=True)
+    add_deprecated(parser, "--faults", "--spec")
     with pytest.raises(SystemExit) as stop:
-        companion_main(["dataset", "--out", "d"])
+        check_required(parser, parser.parse_args([]))
     assert stop.value.code == 2
     assert "the following arguments are required: --spec (or --faults)" in capsys.readouterr().err
+    for given in (["--spec", "x"], ["--faults", "x"]):
+        args = parser.parse_args(given)
+        check_required(parser, args)
+        assert args.spec == "x"
+
+
+def test_dataset_takes_a_spec_under_either_spelling_or_logs(
+        capsys: pytest.CaptureFixture[str]) -> None:
+    assert companion_main(["dataset", "--out", "d"]) == 2
+    assert "give exactly one of --spec (fly a spec in the SITL) or --from-log" in \
+        capsys.readouterr().err
+    assert companion_main(["dataset", "--faults", "nowhere.yaml", "--out", "d"]) == 2
+    assert "nowhere.yaml" in capsys.readouterr().err  # taken as --spec: the file is looked for
 
 
 def test_old_spellings_are_hidden_from_the_help() -> None:
