@@ -57,7 +57,7 @@ class ScriptedFC:
 
 async def command(fc: ScriptedFC, action: str = "hold") -> str:
     fake: Any = fc  # the supervisor reads only what the stand-in has
-    return await sup.Supervisor(fake, None)._command(action)
+    return await sup.Supervisor(fake, None, link_timeout_s=1.5)._command(action)
 
 
 async def test_lost_requests_are_retried_while_the_autopilot_is_heard() -> None:

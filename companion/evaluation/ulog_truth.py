@@ -68,12 +68,19 @@ def load_truth_csv(path: Path) -> UlogTrack:
     return UlogTrack(rows[:, 0], rows[:, 1:4], rows[:, 0], rows[:, 4:7])
 
 
-def load_ulog(path: Path) -> UlogTrack:
+MAX_ULOG_BYTES = 2 * 1024**3  # a ULog of a long flight at PX4's default profile is ~100 MB
+
+
+def ulog_topics(path: Path, topics: list[str], hint: str = "") -> dict[str, dict[str, Array]]:
+    """The first instance of each topic of a ULog (pyulog), bounded in size; UlogError naming
+    the file for anything missing or unreadable (`hint` follows a missing topic's name)."""
     try:
         from pyulog import ULog  # noqa: PLC0415 - the offline stage's optional dependency
     except ImportError as exc:
         raise UlogError("reading a ULog needs pyulog: pip install '.[px4]'") from exc
-    topics = ["vehicle_local_position", "vehicle_local_position_groundtruth"]
+    size = path.stat().st_size
+    if size > MAX_ULOG_BYTES:
+        raise UlogError(f"{path}: {size} bytes, more than {MAX_ULOG_BYTES}: refused unread")
     try:
         ulog = ULog(str(path), topics)
     except Exception as exc:  # pyulog raises plain exceptions on a truncated or foreign file
@@ -81,8 +88,14 @@ def load_ulog(path: Path) -> UlogTrack:
     data = {d.name: d.data for d in ulog.data_list if d.multi_id == 0}
     missing = [t for t in topics if t not in data]
     if missing:
-        raise UlogError(f"{path}: no {', '.join(missing)} (PX4 SIH logs the ground truth; "
-                        "a real vehicle's log has none)")
+        raise UlogError(f"{path}: no {', '.join(missing)} logged{hint}")
+    return data
+
+
+def load_ulog(path: Path) -> UlogTrack:
+    topics = ["vehicle_local_position", "vehicle_local_position_groundtruth"]
+    data = ulog_topics(path, topics, " (PX4 SIH logs the ground truth; a real vehicle's log "
+                       "has none)")
 
     def series(name: str) -> tuple[Array, Array]:
         d = data[name]
@@ -94,7 +107,8 @@ def load_ulog(path: Path) -> UlogTrack:
     return UlogTrack(t_est, est, t_truth, truth)
 
 
-def _interp(t: Array, ts: Array, xs: Array) -> Array:
+def interp3(t: Array, ts: Array, xs: Array) -> Array:
+    """(N, 3) samples xs at times ts, linearly interpolated at times t."""
     return np.stack([np.interp(t, ts, xs[:, j]) for j in range(3)], axis=1)
 
 
@@ -110,7 +124,7 @@ def align(track: UlogTrack, clock_s: Array, p: Array, home: Array) -> tuple[floa
     def cost(offsets: Array) -> Array:
         out = np.empty(len(offsets))
         for i, off in enumerate(offsets):
-            out[i] = np.mean(np.sum((_interp(clock_s - off, track.t_est, est) - p) ** 2, axis=1))
+            out[i] = np.mean(np.sum((interp3(clock_s - off, track.t_est, est) - p) ** 2, axis=1))
         return out
 
     lo, hi = clock_s[0] - track.t_est[-1], clock_s[0] - track.t_est[0]
@@ -135,8 +149,8 @@ def score_on_truth(track: UlogTrack, traj: Trajectory, clock_s: Array, p: Array,
         raise UlogError(f"the flight log matches the ULog's estimate only to {100 * rms:.0f} cm "
                         "RMS at best: not the same flight")
     rest = track.truth[0]  # SIH starts at rest on the ground, before any arming
-    truth = _interp(clock_s - lag, track.t_truth, track.truth) - rest
-    est = _interp(clock_s - lag, track.t_est, track.est) - home
+    truth = interp3(clock_s - lag, track.t_truth, track.truth) - rest
+    est = interp3(clock_s - lag, track.t_est, track.est) - home
     dev = path_deviation(traj, truth)
     err = np.linalg.norm(est - truth, axis=1)
     climbed = float(-(track.truth[:, 2] - rest[2]).min())

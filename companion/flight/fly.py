@@ -252,7 +252,7 @@ async def _fly(flight: _Flight) -> FlightResult:
     cfg, ground, mission = flight.cfg, flight.ground, flight.cfg.mission
     async with FCLink(cfg.url, connect_timeout_s=30.0, clock_scale=cfg.time_scale) as fc, \
             _pilot_view(fc, ground, cfg, flight.view):
-        sup = Supervisor(fc, ground)
+        sup = Supervisor(fc, ground, cfg.link_timeout_s)
         early = ground.take_command() if ground is not None else None
         if early is not None:  # accepted while connecting: refused here, before anything flies
             raise FlightError(f"ground command {early!r} before take-off: not taking off")

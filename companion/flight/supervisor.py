@@ -44,7 +44,6 @@ COMMAND_TIMEOUT_S = 10.0
 SAFE_ACTION_BUDGET_S = 8.0
 SAFE_ACTION_TRIES = 8  # requests at most, however fast they fail
 RETRY_PAUSE_S = 0.1  # wall s between a failed request and the next: never a tight loop
-HEARD_S = 1.5  # wall s: telemetry this recent means the link works (the link-lost limit's default)
 SAFE_MODES = frozenset({"HOLD", "LAND"})  # MAVSDK's names: what Hold or Land would show
 HEARTBEAT_WAIT_S = 1.3  # wall s: PX4 (and the SITL) send HEARTBEAT at 1 Hz of wall time
 REASON_WINDOW_S = 5.0  # wall s: the autopilot's warnings this recent explain an ending
@@ -153,8 +152,9 @@ def check_log_dir(path: Path) -> None:
 class Supervisor:
     """Ends the flight once: `raise await sup.end(kind, reason)`."""
 
-    def __init__(self, fc: FCLink, ground: GroundLink | None) -> None:
+    def __init__(self, fc: FCLink, ground: GroundLink | None, link_timeout_s: float) -> None:
         self.fc, self.ground = fc, ground
+        self.link_timeout_s = link_timeout_s  # wall s: telemetry this recent, the link works
         self.ended: FlightEnded | None = None
 
     async def end(self, kind: str, reason: str, commanded: str | None = None) -> FlightEnded:
@@ -254,13 +254,13 @@ class Supervisor:
                     await self.fc.hold(request_timeout_s=COMMAND_TIMEOUT_S)
                 else:
                     await self.fc.land(wait=False, request_timeout_s=COMMAND_TIMEOUT_S)
-                return f"commanded {a.capitalize()}" + _failures(failed)
+                return f"commanded {a.capitalize()}" + (f" ({_listed(failed)})" if failed else "")
             except Exception as exc:
                 what = f"{a.capitalize()} failed: {exc}"
                 failed[what] = failed.get(what, 0) + 1
                 shown = self.fc.cells.flight_mode
                 if shown in SAFE_MODES:  # the mode changed, its ack was lost
-                    return f"commanded {a.capitalize()}{_failures(failed)}; the autopilot " \
+                    return f"commanded {a.capitalize()} ({_listed(failed)}); the autopilot " \
                            f"shows {shown}"
                 unanswered = isinstance(exc, LinkError) and exc.unanswered
                 if not unanswered:
@@ -268,15 +268,13 @@ class Supervisor:
                 if len(refused) == 2 or (unanswered and not self._heard()) \
                         or time.monotonic() > deadline or tries >= SAFE_ACTION_TRIES:
                     break
-        return "no safe action could be commanded (" + _failures(failed)[2:-1] + ")"
+        return f"no safe action could be commanded ({_listed(failed)})"
 
     def _heard(self) -> bool:
         """Whether the autopilot's position telemetry still arrives (the link is up)."""
-        return time.monotonic() - self.fc.cells.position_at < HEARD_S
+        return time.monotonic() - self.fc.cells.position_at < self.link_timeout_s
 
 
-def _failures(failed: dict[str, int]) -> str:
-    """" (Hold failed: ...; Land failed: ... (x2))", or "" with nothing failed."""
-    if not failed:
-        return ""
-    return " (" + "; ".join(w + (f" (x{n})" if n > 1 else "") for w, n in failed.items()) + ")"
+def _listed(failed: dict[str, int]) -> str:
+    """"Hold failed: ...; Land failed: ... (x2)": each failure once, with its count."""
+    return "; ".join(w + (f" (x{n})" if n > 1 else "") for w, n in failed.items())

@@ -20,7 +20,8 @@ samples are what the vehicle recorded (the estimate it flew on), at the setpoint
 
 A flight is cut where a step is missing or a value is not finite, and stretches shorter than
 MIN_STEPS are dropped; what was cut is kept in the dataset's meta.json. Each file is read under
-the bounds of the file it is (flight logs: companion.flight.flightlog.MAX_LOG_BYTES).
+the bounds of the file it is (companion.flight.flightlog.MAX_LOG_BYTES,
+companion.evaluation.ulog_truth.MAX_ULOG_BYTES).
 """
 
 from __future__ import annotations
@@ -34,11 +35,11 @@ from pathlib import Path
 import numpy as np
 import numpy.typing as npt
 
+from companion.evaluation.ulog_truth import interp3, ulog_topics
 from companion.learning.dataset import FORMAT, PER_SAMPLE, VERSION, Dataset, DatasetError, code_revision
 
 Array = npt.NDArray[np.float64]
 MAX_LOGS = 10_000  # files in one dataset
-MAX_ULOG_BYTES = 2 * 1024**3  # a ULog of a long flight at PX4's default profile is ~100 MB
 MIN_STEPS = 40  # steps: a stretch shorter than K support samples plus a query is of no use
 STEP_TOLERANCE = 0.25  # of a period: a step this far off the period is a missing step
 OFFBOARD = 14  # PX4's vehicle_status.nav_state NAVIGATION_STATE_OFFBOARD
@@ -112,22 +113,7 @@ def from_flight_log(path: Path, task: str | None, cut: list[str]) -> tuple[float
 def from_ulog(path: Path, task: str | None, rate_hz: float,
               cut: list[str]) -> tuple[float, list[Stretch]]:
     """A PX4 ULog's Offboard stretches, resampled at rate_hz."""
-    try:
-        from pyulog import ULog  # noqa: PLC0415 - the offline stage's optional dependency
-    except ImportError as exc:
-        raise DatasetError("reading a ULog needs pyulog: pip install '.[px4]'") from exc
-    size = path.stat().st_size
-    if size > MAX_ULOG_BYTES:
-        raise DatasetError(f"{path}: {size} bytes, more than {MAX_ULOG_BYTES}: refused unread")
-    topics = ["vehicle_local_position", "trajectory_setpoint", "vehicle_status"]
-    try:
-        ulog = ULog(str(path), topics)
-    except Exception as exc:  # pyulog raises plain exceptions on a truncated or foreign file
-        raise DatasetError(f"{path}: not a readable ULog ({exc})") from None
-    data = {d.name: d.data for d in ulog.data_list if d.multi_id == 0}
-    for topic in topics:
-        if topic not in data:
-            raise DatasetError(f"{path}: no {topic} logged")
+    data = ulog_topics(path, ["vehicle_local_position", "trajectory_setpoint", "vehicle_status"])
     lp, ts, st = data["vehicle_local_position"], data["trajectory_setpoint"], data["vehicle_status"]
     t_sp = ts["timestamp"] / 1e6
     dt = 1.0 / rate_hz
@@ -147,16 +133,13 @@ def from_ulog(path: Path, task: str | None, rate_hz: float,
         if len(t) < MIN_STEPS:
             continue
 
-        def at(keys: Sequence[str], src: dict[str, Array], t_src: Array, grid: Array) -> Array:
-            return np.column_stack([np.interp(grid, t_src, src[k].astype(np.float64))
-                                    for k in keys])
-
         # the setpoint in force over the next step: the newest one stamped before t + dt
         j = np.searchsorted(t_sp, t + dt, side="right") - 1
         sp = np.column_stack([ts[f"position[{i}]"][j] for i in range(3)]).astype(np.float64)
         sp_v = np.column_stack([ts[f"velocity[{i}]"][j] for i in range(3)]).astype(np.float64)
-        cols = {"p": at(("x", "y", "z"), lp, t_lp, t), "v": at(("vx", "vy", "vz"), lp, t_lp, t),
-                "sp": sp, "sp_v": sp_v, "ref_p": sp, "ref_v": sp_v}
+        p, v = (interp3(t, t_lp, np.column_stack([lp[k] for k in keys]).astype(np.float64))
+                for keys in (("x", "y", "z"), ("vx", "vy", "vz")))
+        cols = {"p": p, "v": v, "sp": sp, "sp_v": sp_v, "ref_p": sp, "ref_v": sp_v}
         out += stretches(t, cols, dt, label=(name, f"{path}@{a:.1f}s"), cut=cut)
     if not out:
         cut.append(f"{path}: no Offboard stretch of {MIN_STEPS} steps")
