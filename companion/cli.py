@@ -96,7 +96,12 @@ def _add_train(sub: Any) -> None:
 def _add_predict_report(sub: Any) -> None:
     r = _parser(sub, "predict-report", help="one-step and 5-step prediction errors of every "
                 "predictor on the held-out test faults (needs the train extra)")
-    r.add_argument("--data", type=Path, required=True, help="a training dataset directory")
+    r.add_argument("--data", type=Path, help="a training dataset directory: train every "
+                   "predictor on it and score them on the held-out test faults")
+    r.add_argument("--flights", type=Path, help="instead of --data: score --models, no "
+                   "training, on this dataset's flights, e.g. your vehicle's (dataset --from-log)")
+    r.add_argument("--models", help="with --flights: comma-separated models (shipped names or "
+                   "directories)")
     r.add_argument("--features", default="paper,state", help="comma-separated feature sets")
     r.add_argument("--iterations", type=int, help="override params/learning.yaml")
     r.add_argument("--out", type=Path, default=Path("out/prediction"),
@@ -367,6 +372,11 @@ def _report(args: argparse.Namespace) -> int:
     from companion.learning.dataset import load_dataset
     from companion.learning.report import markdown, prediction_report, verdicts, write_report
 
+    if (args.data is None) == (args.flights is None):
+        raise ValueError("predict-report: give exactly one of --data (train and score on the "
+                         "test faults) or --flights with --models (score trained models)")
+    if args.flights is not None:
+        return _report_flights(args)
     ds = load_dataset(args.data)
     rows = prediction_report(ds, load_learning_config(), feature_sets=args.features.split(","),
                              iterations=args.iterations,
@@ -376,6 +386,28 @@ def _report(args: argparse.Namespace) -> int:
     print(markdown(rows))
     for v in verdicts(rows):
         print(f"NOT BEATEN: {v}")
+    print(f"companion: wrote {args.out}/prediction.md and prediction.json")
+    return 0
+
+
+def _report_flights(args: argparse.Namespace) -> int:
+    from companion.learning.config import load_learning_config
+    from companion.learning.dataset import load_dataset
+    from companion.learning.model import load_model
+    from companion.learning.report import flights_report, markdown, write_report
+    from mtcommon.data import data_path
+
+    if not args.models:
+        raise ValueError("predict-report --flights: name the models to score with --models "
+                         "(e.g. broad-state-px4,out/my-model)")
+    models = {}
+    for name in args.models.split(","):
+        given = Path(name)
+        models[name] = load_model(given if given.exists()
+                                  else data_path(Path("params/models") / given))
+    rows = flights_report(load_dataset(args.flights), models, k=load_learning_config().support)
+    write_report(rows, args.out)
+    print(markdown(rows))
     print(f"companion: wrote {args.out}/prediction.md and prediction.json")
     return 0
 

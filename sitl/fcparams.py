@@ -50,7 +50,8 @@ class FCGains(NamedTuple):
     idle_thrust: float
 
 
-_FILE_KEYS = {
+# a profile file's keys -> (the FCGains field they set, their unit)
+FILE_KEYS = {
     "position_p_xy": ("pos_p_xy", "1/s"), "position_p_z": ("pos_p_z", "1/s"),
     "velocity_p_xy": ("vel_p_xy", "1/s"), "velocity_p_z": ("vel_p_z", "1/s"),
     "velocity_i_xy": ("vel_i_xy", "1/s^2"), "velocity_i_z": ("vel_i_z", "1/s^2"),
@@ -96,7 +97,7 @@ def load_fc(name_or_path: str | Path = "px4") -> FCProfile:
     """Load and check a gain profile (a shipped name such as `px4`, `pd`, or a path)."""
     path = resolve("fc", name_or_path)
     doc = load_located(path)
-    q = quantities(doc, {k: unit for k, (_, unit) in _FILE_KEYS.items()})
+    q = quantities(doc, {k: unit for k, (_, unit) in FILE_KEYS.items()})
     for key, value in q.items():
         if value < 0:
             raise ParamsError(f"{doc.where(key, 'value')}: must not be negative, got {value}")
@@ -104,6 +105,6 @@ def load_fc(name_or_path: str | Path = "px4") -> FCProfile:
         raise ParamsError(f"{doc.where('tilt_max', 'value')}: must lie in (0, 1.5) rad")
     if not 0 <= q["thrust_min"] < q["thrust_max"] <= 1:
         raise ParamsError(f"{doc.where('thrust_min')}: need 0 <= thrust_min < thrust_max <= 1")
-    gains = FCGains(**{field: q[key] for key, (field, _) in _FILE_KEYS.items()})
+    gains = FCGains(**{field: q[key] for key, (field, _) in FILE_KEYS.items()})
     return FCProfile(str(doc.data.get("name", path.stem)), str(doc.data.get("description", "")),
                      gains, path)

@@ -137,3 +137,34 @@ def test_fine_tuning_a_shipped_model_on_logs(tmp_path: Path) -> None:
             np.testing.assert_array_equal(new[name], old[name])
     assert np.isfinite(meta["metrics"]["init_validation_adapted"])
     assert np.isfinite(meta["metrics"]["validation_adapted"])
+
+
+def test_trained_models_are_scored_on_a_users_flights(tmp_path: Path) -> None:
+    """`predict-report --flights DS --models ...`: no training, no torch; the naive predictors'
+    errors on a known motion are what physics says they are."""
+    logs = [str(write_log(tmp_path / f"{i}.csv", 160, fault=f"f{i % 2}")) for i in range(4)]
+    assert companion("dataset", "--from-log", *logs, "--out", str(tmp_path / "ds")).returncode == 0
+    res = companion("predict-report", "--flights", str(tmp_path / "ds"), "--models",
+                    "broad-state-px4", "--out", str(tmp_path / "r"))
+    assert res.returncode == 0, res.stderr
+    rows = json.loads((tmp_path / "r" / "prediction.json").read_text())
+    assert {r["scenario"] for r in rows} == {"x500/f0", "x500/f1", "all flights"}
+    by = {(r["scenario"], r["predictor"]): r for r in rows}
+    # constant acceleration a: constant velocity misses by a dt^2 / 2 after one step, by
+    # a (h dt)^2 / 2 after h = 5 (and v is logged exactly: v = a t)
+    a = float(np.linalg.norm(ACCEL))
+    cv = by[("all flights", "constant-velocity")]
+    assert cv["one_step_cm"] == pytest.approx(100 * a * DT**2 / 2, rel=1e-3)
+    assert cv["rollout_cm"] == pytest.approx(100 * a * (5 * DT) ** 2 / 2, rel=1e-3)
+    model = by[("all flights", "broad-state-px4, adapted on K=20")]
+    assert np.isfinite(model["one_step_cm"])
+    assert np.isfinite(model["rollout_cm"])
+    res = companion("predict-report", "--flights", str(tmp_path / "ds"), "--out",
+                    str(tmp_path / "r"))
+    assert res.returncode == 2
+    assert "name the models to score with --models" in res.stderr
+    # the scoring path loads no torch (a companion computer has only the flight extra)
+    probe = subprocess.run([sys.executable, "-c", "import sys, companion.learning.report; "
+                            "print('torch' in sys.modules)"], capture_output=True, text=True,
+                           timeout=120, check=True)
+    assert probe.stdout.strip() == "False"

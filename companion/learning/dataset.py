@@ -23,6 +23,7 @@ import numpy as np
 import numpy.typing as npt
 
 from companion.bounded import BoundError, check_zip, read_json
+from companion.learning.airframes import AirframeDistribution, load_distribution
 from companion.learning.features import FeatureSet, flight_samples
 from companion.learning.tasks import Task, listed_tasks, random_tasks
 from companion.learning.training_sets import FlightPlan, TrajectorySet
@@ -31,6 +32,9 @@ from mtcommon.yamlio import ParamsError, load_located
 from sitl.batch import Setpoints, fly, make_engine
 from sitl.engine import Engine
 from sitl.estimate import parse_estimate
+from sitl.faults import Fault
+from sitl.fcparams import FCProfile, load_fc
+from sitl.vehicle import Vehicle, load_vehicle
 
 Array = npt.NDArray[np.float64]
 FORMAT = "meta-tracking-dataset"
@@ -63,6 +67,8 @@ class DatasetSpec:
     # estimate profiles the flights are recorded through (each flight draws one): the samples
     # are then the estimate as a vehicle records it, not the truth
     estimates: tuple[str, ...] = ("ideal",)
+    # vehicles and controller gains drawn per task (None: every task flies `vehicle` on `fc`)
+    distribution: AirframeDistribution | None = None
 
 
 def load_spec(path: str | Path, root: Path | None = None) -> DatasetSpec:
@@ -86,7 +92,7 @@ def load_spec(path: str | Path, root: Path | None = None) -> DatasetSpec:
             raise ParamsError(f"{doc.where('estimates', i)}: {exc}") from None
     return DatasetSpec(str(d["name"]), str(d["vehicle"]), str(d["fc"]),
                        float(d["setpoint_rate_hz"]), int(d.get("seed", 0)), traj, tasks,
-                       Path(path), tuple(str(e) for e in estimates))
+                       Path(path), tuple(str(e) for e in estimates), load_distribution(doc))
 
 
 def code_revision() -> str:
@@ -200,13 +206,14 @@ def _setpoints(plans: list[FlightPlan], period: float, n_steps: int) -> dict[str
     return out
 
 
-def _draw_estimates(spec: DatasetSpec, engine: Engine, seed: int) -> Array | None:
+def _draw_estimates(spec: DatasetSpec, engine: Engine,
+                    entropy: tuple[int, ...]) -> npt.NDArray[np.int64] | None:
     """Each flight's estimate profile (index into spec.estimates), drawn from the seed; None
     when every flight records the truth."""
     profiles = [parse_estimate(e) for e in spec.estimates]
     if all(p.ideal for p in profiles):
         return None
-    rng = np.random.default_rng([seed, 0xE57])
+    rng = np.random.default_rng([*entropy, 0xE57])
     drawn = rng.integers(0, len(profiles), engine.n)
     for f, j in enumerate(drawn):
         if not profiles[j].ideal:
@@ -214,9 +221,54 @@ def _draw_estimates(spec: DatasetSpec, engine: Engine, seed: int) -> Array | Non
     return drawn.astype(np.int64)
 
 
+@dataclass(frozen=True)
+class _Group:
+    """Flights flown in one batch: on one vehicle and controller."""
+
+    vehicle: Vehicle
+    fc: FCProfile
+    flights: list[int]  # indices into the dataset's flights
+    entropy: tuple[int, ...]  # of the estimate draws
+
+
+def _fly_group(spec: DatasetSpec, plans: list[FlightPlan], faults: list[tuple[Fault, ...]],
+               group: _Group) -> tuple[list[dict[str, Array]], npt.NDArray[np.int64] | None, float]:
+    """One batch of flights on one vehicle and controller: per flight its recorded arrays,
+    each flight's estimate profile (None: all the truth), and the physics rate (Hz)."""
+    period = 1.0 / spec.setpoint_rate_hz
+    lengths = [round(p.duration / period) + 1 for p in plans]  # samples per flight
+    n_steps = max(lengths) - 1
+    starts = np.array([p.trajectory.position(0.0) for p in plans])
+    engine = make_engine(faults, vehicle=group.vehicle, fc=group.fc, start=starts)
+    engine.velocity[:] = np.array([p.start_velocity for p in plans])
+    drawn = _draw_estimates(spec, engine, group.entropy)
+    sp = _setpoints(plans, period, n_steps)
+
+    def steer(k: int, _engine: Engine) -> Setpoints:
+        return Setpoints(position=sp["sp"][k], velocity=sp["sp_v"][k])
+
+    h = fly(engine, steer, duration_s=n_steps * period, setpoint_rate_hz=spec.setpoint_rate_hz)
+    nan3 = np.full((1, 3), np.nan)
+    p_rec, v_rec, q_rec = h.position, h.velocity, h.quaternion
+    if drawn is not None:  # as the vehicle records it: its estimator's output
+        assert h.estimate_position is not None
+        assert h.estimate_velocity is not None
+        assert h.estimate_quaternion is not None
+        p_rec, v_rec, q_rec = h.estimate_position, h.estimate_velocity, h.estimate_quaternion
+    flights = []
+    for f, n in enumerate(lengths):
+        rec = {"t": h.t[:n], "p": p_rec[:n, f], "v": v_rec[:n, f], "q": q_rec[:n, f],
+               "w": h.body_rates[:n, f]}
+        for key in ("sp", "sp_v", "ref_p", "ref_v", "ref_a"):
+            rec[key] = np.vstack([sp[key][: n - 1, f], nan3])
+        flights.append(rec)
+    return flights, drawn, engine.physics_rate_hz
+
+
 def generate(spec: DatasetSpec, *, fc: str | None = None, vehicle: str | None = None,
              seed: int | None = None) -> Dataset:
-    """Fly every task's flights in one batch; return the dataset (not yet saved)."""
+    """Fly every task's flights, in one batch per vehicle (one batch without an airframe
+    distribution); return the dataset (not yet saved)."""
     seed = spec.seed if seed is None else seed
     rng = np.random.default_rng(seed)
     plans: list[FlightPlan] = []
@@ -226,49 +278,50 @@ def generate(spec: DatasetSpec, *, fc: str | None = None, vehicle: str | None = 
             plans.append(plan)
             owner.append(i)
     period = 1.0 / spec.setpoint_rate_hz
-    lengths = [round(p.duration / period) + 1 for p in plans]  # samples per flight
-    n_steps = max(lengths) - 1
-    starts = np.array([p.trajectory.position(0.0) for p in plans])
-    engine = make_engine([spec.tasks[i].faults for i in owner], vehicle=vehicle or spec.vehicle,
-                         fc=fc or spec.fc, start=starts)
-    engine.velocity[:] = np.array([p.start_velocity for p in plans])
-    drawn = _draw_estimates(spec, engine, seed)
-    sp = _setpoints(plans, period, n_steps)
-
-    def steer(k: int, _engine: Engine) -> Setpoints:
-        return Setpoints(position=sp["sp"][k], velocity=sp["sp_v"][k])
-
-    h = fly(engine, steer, duration_s=n_steps * period, setpoint_rate_hz=spec.setpoint_rate_hz)
-    chunks: dict[str, list[Array]] = {k: [] for k in PER_SAMPLE}
-    nan3 = np.full((1, 3), np.nan)
-    p_rec, v_rec, q_rec = h.position, h.velocity, h.quaternion
-    if drawn is not None:  # as the vehicle records it: its estimator's output
-        assert h.estimate_position is not None
-        assert h.estimate_velocity is not None
-        assert h.estimate_quaternion is not None
-        p_rec, v_rec, q_rec = h.estimate_position, h.estimate_velocity, h.estimate_quaternion
-    for f, n in enumerate(lengths):
-        chunks["t"].append(h.t[:n])
-        chunks["p"].append(p_rec[:n, f])
-        chunks["v"].append(v_rec[:n, f])
-        chunks["q"].append(q_rec[:n, f])
-        chunks["w"].append(h.body_rates[:n, f])
-        for key in ("sp", "sp_v", "ref_p", "ref_v", "ref_a"):
-            chunks[key].append(np.vstack([sp[key][: n - 1, f], nan3]))
-    arrays = {k: np.concatenate(v) for k, v in chunks.items()}
+    base_vehicle, base_fc = load_vehicle(vehicle or spec.vehicle), load_fc(fc or spec.fc)
+    dist = spec.distribution
+    draws = dist.draws(base_vehicle, base_fc) if dist is not None else []
+    groups = ([_Group(base_vehicle, base_fc, list(range(len(plans))), (seed,))] if dist is None
+              else [_Group(d.vehicle, d.fc,
+                           [f for f in range(len(plans)) if owner[f] % dist.count == j], (seed, j))
+                    for j, d in enumerate(draws)])
+    recorded: list[dict[str, Array]] = [{} for _ in plans]
+    estimate_of = np.zeros(len(plans), dtype=np.int64)
+    any_estimates = False
+    physics_rate_hz = 0.0
+    for g in groups:
+        if not g.flights:
+            continue
+        out, drawn, physics_rate_hz = _fly_group(spec, [plans[f] for f in g.flights],
+                                                 [spec.tasks[owner[f]].faults for f in g.flights],
+                                                 g)
+        for f, rec in zip(g.flights, out, strict=True):
+            recorded[f] = rec
+        if drawn is not None:
+            estimate_of[g.flights] = drawn
+            any_estimates = True
+    lengths = [len(rec["t"]) for rec in recorded]
+    arrays = {k: np.concatenate([rec[k] for rec in recorded]) for k in PER_SAMPLE}
     arrays["flight_offsets"] = np.concatenate([[0], np.cumsum(lengths)]).astype(np.int64)
     arrays["flight_task"] = np.array(owner, dtype=np.int64)
+    tasks: list[dict[str, Any]] = [{"name": t.name, "faults": t.describe()} for t in spec.tasks]
+    if dist is not None:
+        for i, t in enumerate(tasks):
+            t["airframe"] = i % dist.count
     meta = {
         "format": FORMAT, "version": VERSION, "name": spec.name, "dt": period,
         "setpoint_rate_hz": spec.setpoint_rate_hz, "vehicle": vehicle or spec.vehicle,
         "fc": fc or spec.fc, "seed": seed, "code_revision": code_revision(),
         "created": dt_.datetime.now(dt_.UTC).isoformat(timespec="seconds"),
         "spec": str(spec.source), "trajectories": spec.trajectories.name,
-        "physics_rate_hz": engine.physics_rate_hz, "flights": len(plans),
+        "physics_rate_hz": physics_rate_hz, "flights": len(plans),
         "simulated_s": float(sum(p.duration for p in plans)),
-        "tasks": [{"name": t.name, "faults": t.describe()} for t in spec.tasks],
+        "tasks": tasks,
         "estimates": list(spec.estimates),
     }
-    if drawn is not None:
-        arrays["flight_estimate"] = drawn
+    if dist is not None:  # what each drawn vehicle was, for the model's provenance
+        meta["airframes"] = [{"vehicle": d.vehicle.name, "fc": d.fc.name, "drawn": d.values}
+                             for d in draws]
+    if any_estimates:
+        arrays["flight_estimate"] = estimate_of
     return Dataset(arrays, meta)

@@ -12,10 +12,10 @@ import numpy as np
 from companion.learning.config import LearningConfig
 from companion.learning.dataset import Dataset
 from companion.learning.features import feature_set
-from companion.learning.maml import standardization
 from companion.learning.model import Adaptation, Model
 from companion.learning.network import Network
 from companion.learning.prediction import (
+    TestFlight,
     adapt_on_flight,
     fly_scenario,
     mean_errors,
@@ -25,7 +25,6 @@ from companion.learning.prediction import (
     tune_adaptation,
     windows,
 )
-from companion.learning.training import train_model
 from companion.scenarios import load_scenarios
 
 log = logging.getLogger(__name__)
@@ -51,6 +50,10 @@ def prediction_report(ds: Dataset, cfg: LearningConfig, *, feature_sets: list[st
                       estimate: str = "ideal") -> list[Row]:
     """Train meta, multi-task and random models on `ds`; score them on the test scenarios,
     recorded through the `estimate` profile (what the predictor sees and must foresee)."""
+    # torch (the train extra) is needed here only: flights_report scores without it
+    from companion.learning.maml import standardization  # noqa: PLC0415
+    from companion.learning.training import train_model  # noqa: PLC0415
+
     k = k or cfg.support
     fc = str(ds.meta["fc"])
     flights = [fly_scenario(s, fc=fc, vehicle=str(ds.meta["vehicle"]), rate_hz=1.0 / ds.dt,
@@ -94,6 +97,44 @@ def prediction_report(ds: Dataset, cfg: LearningConfig, *, feature_sets: list[st
                     rows.append(Row(f.name, fc, fs_name, mode, f"{name}, adapted on K={k}",
                                     e.one_step_cm, e.rollout_cm))
             log.info("%s %s done", fs_name, mode)
+    return rows
+
+
+def dataset_flights(ds: Dataset) -> dict[str, list[TestFlight]]:
+    """A dataset's flights (a user's own, from `dataset --from-log`) as test flights, by task."""
+    out: dict[str, list[TestFlight]] = {}
+    for f in range(ds.n_flights):
+        task = ds.task_names[int(ds.arrays["flight_task"][f])]
+        fl = ds.flight(f)
+        out.setdefault(task, []).append(TestFlight(f"{task}#{f}", fl["p"], fl["v"], fl["sp"],
+                                                   fl["sp_v"], fl["ref_a"], ds.dt))
+    return out
+
+
+def flights_report(ds: Dataset, models: dict[str, Model], *, k: int) -> list[Row]:
+    """Score trained models, no training: each adapts on K samples at every window of every
+    flight (the in-flight protocol, repeated along the flight) and predicts the steps after.
+    Rows per task of the dataset and over all of its flights; errors are on the dataset's
+    positions (on a user's log: the estimate the companion flew on)."""
+    fc = str(ds.meta.get("fc", "-"))
+    by_task = dataset_flights(ds)
+    groups = {**by_task, "all flights": [f for fs in by_task.values() for f in fs]}
+    rows: list[Row] = []
+    for task, flights in groups.items():
+        wins = [(f, w, ks) for f in flights for w, ks in windows(f, k, HORIZON, SPAN)]
+        if not wins:
+            log.warning("%s: no flight is longer than %d steps; not scored", task,
+                        k + HORIZON + SPAN // 2)
+            continue
+        per = [naive_errors(f, ks, HORIZON) for f, _, ks in wins]
+        for name in per[0]:
+            e = mean_errors([p[name] for p in per])
+            rows.append(Row(task, fc, "-", "-", name, e.one_step_cm, e.rollout_cm))
+        for name, model in models.items():
+            e = mean_errors([model_errors(adapt_on_flight(model, f, k, w), f, HORIZON, ks)
+                             for f, w, ks in wins])
+            rows.append(Row(task, fc, model.features.name, model.adaptation.mode,
+                            f"{name}, adapted on K={k}", e.one_step_cm, e.rollout_cm))
     return rows
 
 
