@@ -327,3 +327,30 @@ def test_the_driver_installs_a_relearn_its_delay_after_asking_and_asks_nothing_m
     assert tr.relearns == len(installed)
     if delay == 3:  # the case the first assert guards occurred: the monitor asked meanwhile
         assert due_while_pending > 0
+
+
+@pytest.mark.parametrize(("ages", "lag_early", "lag_at_end"), [
+    ([0.0] + [0.05] * 40, 1, 1),  # a delayed stream whose first sample came fresh
+    ([0.05] * 41, 1, 1),
+    ([0.0] * 41, 0, 0),
+    ([0.0] + [0.1] * 40, 2, 2),
+])
+def test_the_lag_follows_a_constant_delay_from_the_first_steps(ages: list[float],
+                                                               lag_early: int,
+                                                               lag_at_end: int) -> None:
+    """The lag is known by the sixth sample, not a second later: the model adapts on the
+    first K = 20 samples, which must pair each state with the setpoint that drove it (an
+    exponential mean seeded with a fresh first age kept the lag at 0 through them, and best
+    flew F1* PD under mocap@50ms at 1.03 cm instead of 0.56)."""
+    method = load_tracker_config().method("best")
+    assert method.latency == "compensate"
+    t = Tracker(LINE, method, cfg(), predictor=Offset(np.zeros(3)))
+    lags = []
+    for k, age in enumerate(ages):
+        time_s = k * DT
+        t.observe(time_s, [time_s, 0.0, -1.0], [1.0, 0.0, 0.0], age_s=age)
+        t.command()
+        lags.append(t.lag_steps)
+    assert lags[5] == lag_early
+    assert lags[-1] == lag_at_end
+    assert len(set(lags[5:])) == 1  # and it holds

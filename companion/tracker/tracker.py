@@ -138,9 +138,15 @@ class Tracker:
         self._state_ok = False
         self._a_ok = False
         self._age = 0.0  # s, how old the last observed state was when it arrived
-        self._age_smooth: float | None = None  # s, its running mean (latency compensation)
+        self._age_smooth = 0.0  # s, its running mean (latency compensation) ...
+        self._ages = 0  # ... over this many ages so far
 
     # ------------------------------------------------------------------ state
+    @property
+    def lag_steps(self) -> int:
+        """Whole setpoint steps the observed state is taken to be old (latency compensation)."""
+        return self._lag
+
     @property
     def ready(self) -> bool:
         """A predictor is available (adapted, or given ready-made)."""
@@ -204,11 +210,12 @@ class Tracker:
         """Whole steps the state is old, from its age smoothed over about a second and with
         hysteresis: in flight the age jitters with the telemetry's sampling and the link, and a
         lag flipping between two values would pair samples with alternating setpoints. A
-        constant delay (the estimator's, the evaluator's) gives its exact step count."""
-        if self._age_smooth is None:
-            self._age_smooth = age_s
-        else:
-            self._age_smooth += (age_s - self._age_smooth) / AGE_SMOOTHING_STEPS
+        constant delay (the estimator's, the evaluator's) gives its exact step count. The mean
+        is the plain one over the first ages (an exponential one seeded with the first age
+        would hold on to it for a second: the first sample of a delayed stream can be fresh,
+        and the lag then stayed 0 through the K samples the model adapts on)."""
+        self._ages += 1
+        self._age_smooth += (age_s - self._age_smooth) / min(self._ages, AGE_SMOOTHING_STEPS)
         steps = self._age_smooth / self.dt
         lag = self._lag
         if steps > lag + 0.5 + LAG_HYSTERESIS or steps < lag - 0.5 - LAG_HYSTERESIS:
