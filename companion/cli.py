@@ -198,6 +198,11 @@ def _add_fly(sub: Any) -> None:
     f.add_argument("--model", type=Path, help="model artifact (default: the shipped one)")
     f.add_argument("--fc", default="px4", choices=["px4", "pd"],
                    help="which tuned gains: px4 for PX4 and its SITL, pd for the paper-like one")
+    f.add_argument("--estimate", default="ideal", choices=["ideal", "mocap", "vision", "gnss"],
+                   help="the state estimate the vehicle flies on: a motion-capture room, "
+                   "visual-inertial or RTK-grade (about a centimetre), ordinary GNSS; flies "
+                   "the gains tuned under it (params/tuned-gains.yaml METHOD@PROFILE), else "
+                   "those tuned on the true state (ideal)")
     add_deprecated(f, "--fc-profile", "--fc")
     f.add_argument("--log", type=Path, default=Path("logs"), help="flight log directory")
     f.add_argument("--vehicle", default="vehicle", help="vehicle name for the log")
@@ -570,7 +575,8 @@ def _fly(args: argparse.Namespace) -> int:
                        fc_profile=args.fc, log_dir=args.log, vehicle=args.vehicle,
                        fault=args.fault_label, time_scale=args.speed,
                        allow_uncorrected=args.allow_uncorrected, mqtt=mqtt,
-                       airframe=args.airframe, corridor_m=args.corridor_m)
+                       airframe=args.airframe, corridor_m=args.corridor_m,
+                       estimate=args.estimate)
     if args.corridor_m is not None and not 0.1 <= args.corridor_m <= 100.0:
         raise ValueError(f"--corridor-m must lie in [0.1, 100] m, got {args.corridor_m}")
 

@@ -164,13 +164,27 @@ def load_tuned_gains(path: str | Path | None = None) -> dict[str, dict[str, Gain
     return validated(_TunedFile, data, p, root, "expected `gains:` by FC profile").gains
 
 
-def method_for(cfg: TrackerConfig, name: str, fc: str | None = None,
+def tuned_key(table: dict[str, dict[str, Gains]], fc: str | None, key: str,
+              estimate: str = "ideal") -> str:
+    """Which tuned gains a variant flies under an estimate profile: `key@vision@50ms`, else
+    `key@vision` (tuned by `companion tune --estimate vision`), else `key` (tuned on the truth)."""
+    if estimate != "ideal":
+        profile = estimate.split("@", 1)[0]
+        for candidate in (f"{key}@{estimate}", f"{key}@{profile}"):
+            if candidate in table.get(fc or "", {}):
+                return candidate
+    return key
+
+
+def method_for(cfg: TrackerConfig, name: str, fc: str | None = None, *,
                gains_key: str | None = None,
-               tuned: dict[str, dict[str, Gains]] | None = None) -> Method:
+               tuned: dict[str, dict[str, Gains]] | None = None,
+               estimate: str = "ideal") -> Method:
     """Method `name` with the gains tuned for FC profile `fc` (under `gains_key`, default the
-    method's name), or its defaults where none were tuned."""
+    method's name) and the estimate profile flown (`tuned_key`), or its defaults where none
+    were tuned."""
     m = cfg.method(name).for_profile(fc)
     table = load_tuned_gains() if tuned is None else tuned
-    g = table.get(fc or "", {}).get(gains_key or name)
+    g = table.get(fc or "", {}).get(tuned_key(table, fc, gains_key or name, estimate))
     return m if g is None else m.model_copy(update={"gains": g})
 

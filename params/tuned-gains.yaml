@@ -16,6 +16,10 @@ gains:
     best: {kp: 0.5, ki: 0.1, kd: 0.0}   # 1.24 cm on the tuning set (defaults 1.24), tuned 2026-12-15
     no_predictor@mocap: {kp: 1.0, ki: 0.1, kd: 0.5}   # 4.56 cm on the tuning set (defaults 4.56), tuned 2026-12-16
     no_predictor@vision: {kp: 1.0, ki: 0.1, kd: 0.5}   # 5.05 cm on the tuning set (defaults 5.05), tuned 2026-12-16
+    best@mocap: {kp: 0.5, ki: 0.1, kd: 0.5}   # 1.09 cm on the tuning set (defaults 1.14), tuned 2026-12-17
+    best@vision: {kp: 2.0, ki: 0.1, kd: 0.25}   # 1.95 cm on the tuning set (defaults 2.29), tuned 2026-12-17
+    best@mocap@50ms: {kp: 3.0, ki: 0.1, kd: 0.0}   # 2.61 cm on the tuning set (defaults 2.62), tuned 2026-12-17
+    no_predictor@mocap@50ms: {kp: 1.0, ki: 0.1, kd: 0.5}   # 5.42 cm on the tuning set (defaults 5.42), tuned 2026-12-17
   px4:
     paper: {kp: 2.0, ki: 0.1, kd: 0.25}   # 10.81 cm on the tuning set (defaults 11.99), tuned 2026-12-15
     no_predictor: {kp: 3.0, ki: 0.1, kd: 0.5}   # 7.61 cm on the tuning set (defaults 11.13)
@@ -26,3 +30,7 @@ gains:
     best: {kp: 3.0, ki: 1.0, kd: 0.25}   # 3.13 cm on the tuning set (defaults 4.67)
     no_predictor@mocap: {kp: 3.0, ki: 0.1, kd: 0.5}   # 7.54 cm on the tuning set (defaults 11.07), tuned 2026-12-16
     no_predictor@vision: {kp: 3.0, ki: 0.1, kd: 0.5}   # 7.86 cm on the tuning set (defaults 11.30), tuned 2026-12-16
+    best@mocap: {kp: 3.0, ki: 1.0, kd: 0.0}   # 2.97 cm on the tuning set (defaults 4.58), tuned 2026-12-17
+    best@vision: {kp: 2.0, ki: 0.5, kd: 0.0}   # 3.81 cm on the tuning set (defaults 5.22), tuned 2026-12-17
+    best@mocap@50ms: {kp: 3.0, ki: 0.5, kd: 0.25}   # 3.74 cm on the tuning set (defaults 5.21), tuned 2026-12-17
+    no_predictor@mocap@50ms: {kp: 3.0, ki: 0.1, kd: 0.5}   # 9.21 cm on the tuning set (defaults 11.83), tuned 2026-12-17

@@ -47,6 +47,9 @@ async def fly_with(tmp_path: Path, estimate: str, name: str) -> tuple[dict[str, 
 async def test_a_local_origin_off_the_ground_flies_the_same_mission(tmp_path: Path) -> None:
     meta, level_cm = await fly_with(tmp_path, "ideal", "level")
     assert meta["frame"] == "NED from home"
+    # the log says what the companion was told of the estimate, and the gains it flew
+    assert meta["estimate"] == "ideal"
+    assert meta["gains"] == "kp 0 ki 0 kd 0"  # method none: no correction
     assert np.allclose([float(x) for x in meta["home_local_ned_m"].split()], 0.0, atol=0.03)
     print(f"from a level origin: {level_cm:.2f} cm")
     # low (-0.7: the ground reads 0.7 m up) PX4 takes off to home + 1 m, which a wait on

@@ -71,6 +71,10 @@ CONDITIONS = {c.name: c for c in (
     Condition("IMU rotated -8 deg, from the mission's start", imu_x_deg=-8.0),
 )}
 AUTOPILOTS = ("px4-stock", "px4-rtk", "sitl")
+# what each autopilot's estimate is like, so that the companion flies the gains tuned under it
+# (`fly --estimate`): EKF2 on PX4's stock GNSS, EKF2 on RTK-grade GNSS (about a centimetre,
+# correlated: `vision`), our SITL (the truth unless --sitl-args gives it an --estimate)
+ESTIMATE_OF = {"px4-stock": "gnss", "px4-rtk": "vision", "sitl": "ideal"}
 METHODS = METHOD_CHOICES
 
 
@@ -154,6 +158,7 @@ def fly_once(ap: Autopilot, condition: Condition, method: str, mission: Path,
                 gcs.set(before)
             cmd = [sys.executable, "-m", "companion", "fly", str(mission), "--url", ap.url,
                    "--fc", "px4", "--method", method, "--log", str(log_dir),
+                   "--estimate", ESTIMATE_OF[ap.kind],
                    "--speed", f"{ap.time_scale:g}", "--corridor-m", f"{CORRIDOR_M:g}",
                    *(fly_args if method == "best" else ())]
             proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,

@@ -100,13 +100,7 @@ def variant_method(v: Variant, cfg: TrackerConfig, fc: str, gains: Gains | None 
     estimate profile flown (`name@vision`, tuned by `companion tune --estimate vision`), else
     tuned for (fc, variant) on the truth, else default."""
     table = load_tuned_gains() if tuned is None else tuned
-    key = v.name
-    profile = estimate.split("@", 1)[0]
-    for candidate in (f"{v.name}@{estimate}", f"{v.name}@{profile}"):
-        if estimate != "ideal" and candidate in table.get(fc, {}):
-            key = candidate
-            break
-    m = method_for(cfg, v.method, fc, gains_key=key, tuned=table)
+    m = method_for(cfg, v.method, fc, gains_key=v.name, tuned=table, estimate=estimate)
     if gains is not None:
         m = m.model_copy(update={"gains": gains})
     if not v.relearn and m.monitor is not None:

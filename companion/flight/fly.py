@@ -30,7 +30,7 @@ from typing import Any, TypeVar
 import numpy as np
 import numpy.typing as npt
 
-from companion.config import load_tracker_config, method_for
+from companion.config import Gains, load_tracker_config, method_for
 from companion.flight.flightlog import FlightLog, log_name, mission_header
 from companion.flight.link import FCLink, LinkError
 from companion.flight.mission_tasks import FlightView, GroundCommand, MissionRun
@@ -78,6 +78,9 @@ class FlightConfig:
     method: str = "best"  # a FlyMethod's name (none, paper, rule or best), checked by prepare
     model: Path | None = None  # the meta-trained artifact (default: the shipped one for fc)
     fc_profile: str = "px4"  # which tuned gains and look-ahead profile (px4 for a real PX4)
+    # the estimate the vehicle flies on (ideal, mocap, vision, gnss): the gains tuned under
+    # it (params/tuned-gains.yaml `best@vision`), else those tuned on the truth
+    estimate: str = "ideal"
     log_dir: Path = Path("logs")
     vehicle: str = "vehicle"
     fault: str = "none"  # a label for the log's name
@@ -137,7 +140,7 @@ def prepare(cfg: FlightConfig) -> tuple[Tracker, FlyMethod]:
                                   "without correction)") from None
             log.warning("model unusable (%s): flying uncorrected as allowed", exc)
             method_name = FlyMethod.NONE
-    method = method_for(tcfg, METHODS[method_name], cfg.fc_profile)
+    method = method_for(tcfg, METHODS[method_name], cfg.fc_profile, estimate=cfg.estimate)
     tracker = Tracker(cfg.mission.trajectory(), method, tcfg,
                       model=model if method.uses_predictor else None)
     # load the compiled closest-point kernel now, not on the first control step
@@ -472,6 +475,8 @@ class _Offboard:
         return FlightLog(path, {"vehicle": cfg.vehicle, "mission": mission.name,
                                 "method": method, "fault": cfg.fault,
                                 "fc_profile": cfg.fc_profile, "rate_hz": f"{1 / self.dt:g}",
+                                "estimate": cfg.estimate, "gains": _gains_text(
+                                    self.flight.tracker.method.gains),
                                 "time_scale": f"{cfg.time_scale:g}",
                                 # positions in the log are NED from home; home in the
                                 # autopilot's local frame, m (its origin is the first fix)
@@ -479,6 +484,10 @@ class _Offboard:
                                 "home_local_ned_m": " ".join(f"{x:.3f}" for x in fc.home),
                                 **mission_header(mission, fc.clock.now(time.monotonic())),
                                 **dict(cfg.log_meta)})
+
+
+def _gains_text(g: Gains) -> str:
+    return f"kp {g.kp:g} ki {g.ki:g} kd {g.kd:g}"
 
 
 # stage events -> the phase telemetry names until the next one (take-off's two come from the

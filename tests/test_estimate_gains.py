@@ -1,0 +1,39 @@
+"""The gains a method flies under an estimate profile: one lookup for the evaluator, the sweep
+and `companion fly --estimate` (companion/config.py tuned_key)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from companion.config import Gains, load_tuned_gains, tuned_key
+from companion.flight.fly import FlightConfig, prepare
+from companion.mission import load_mission
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def test_the_most_specific_tuned_key_wins_and_the_truths_is_the_fallback() -> None:
+    g = Gains(kp=1.0, ki=0.1, kd=0.0)
+    table = {"px4": {"best": g, "best@vision": g, "best@vision@50ms": g}}
+    assert tuned_key(table, "px4", "best", "vision@50ms") == "best@vision@50ms"
+    assert tuned_key(table, "px4", "best", "vision@20ms") == "best@vision"
+    assert tuned_key(table, "px4", "best", "vision") == "best@vision"
+    assert tuned_key(table, "px4", "best", "gnss") == "best"  # not tuned under gnss
+    assert tuned_key(table, "px4", "best", "ideal") == "best"
+    assert tuned_key(table, "pd", "best", "vision") == "best"  # nothing for pd
+
+
+def test_fly_flies_the_gains_tuned_under_its_estimate() -> None:
+    table = load_tuned_gains()
+    # the shipped table has best tuned under vision on px4 (RTK-grade PX4 flies it), and
+    # nothing under gnss: there the truth's gains fly
+    assert tuned_key(table, "px4", "best", "vision") == "best@vision"
+    assert table["px4"]["best@vision"] != table["px4"]["best"]
+    assert tuned_key(table, "px4", "best", "gnss") == "best"
+    mission = load_mission(ROOT / "missions" / "paper-slalom.yaml")
+    for estimate in ("ideal", "mocap", "vision", "gnss"):
+        for method, variant in (("best", "best"), ("rule", "no_predictor")):
+            tracker, _ = prepare(FlightConfig(url="udpin://0.0.0.0:14540", mission=mission,
+                                              method=method, estimate=estimate))
+            key = tuned_key(table, "px4", variant, estimate)
+            assert tracker.method.gains == table["px4"][key], (method, estimate)
