@@ -18,7 +18,7 @@ gains:
     no_predictor@vision: {kp: 1.0, ki: 0.1, kd: 0.5}   # 5.05 cm on the tuning set (defaults 5.05), tuned 2026-12-16
     best@mocap: {kp: 0.5, ki: 0.1, kd: 0.5}   # 1.09 cm on the tuning set (defaults 1.14), tuned 2026-12-17
     best@vision: {kp: 2.0, ki: 0.1, kd: 0.25}   # 1.95 cm on the tuning set (defaults 2.29), tuned 2026-12-17
-    best@mocap@50ms: {kp: 3.0, ki: 0.1, kd: 0.0}   # 2.61 cm on the tuning set (defaults 2.62), tuned 2026-12-17
+    best@mocap@50ms: {kp: 0.5, ki: 0.1, kd: 0.25}   # 1.45 cm on the tuning set (defaults 1.51), tuned 2026-12-17
     no_predictor@mocap@50ms: {kp: 1.0, ki: 0.1, kd: 0.5}   # 5.42 cm on the tuning set (defaults 5.42), tuned 2026-12-17
   px4:
     paper: {kp: 2.0, ki: 0.1, kd: 0.25}   # 10.81 cm on the tuning set (defaults 11.99), tuned 2026-12-15
@@ -32,5 +32,5 @@ gains:
     no_predictor@vision: {kp: 3.0, ki: 0.1, kd: 0.5}   # 7.86 cm on the tuning set (defaults 11.30), tuned 2026-12-16
     best@mocap: {kp: 3.0, ki: 1.0, kd: 0.0}   # 2.97 cm on the tuning set (defaults 4.58), tuned 2026-12-17
     best@vision: {kp: 2.0, ki: 0.5, kd: 0.0}   # 3.81 cm on the tuning set (defaults 5.22), tuned 2026-12-17
-    best@mocap@50ms: {kp: 3.0, ki: 0.5, kd: 0.25}   # 3.74 cm on the tuning set (defaults 5.21), tuned 2026-12-17
+    best@mocap@50ms: {kp: 3.0, ki: 0.5, kd: 0.25}   # 3.72 cm on the tuning set (defaults 5.21), tuned 2026-12-17
     no_predictor@mocap@50ms: {kp: 3.0, ki: 0.1, kd: 0.5}   # 9.21 cm on the tuning set (defaults 11.83), tuned 2026-12-17
