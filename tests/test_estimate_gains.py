@@ -6,6 +6,7 @@ from __future__ import annotations
 from pathlib import Path
 
 from companion.config import Gains, load_tuned_gains, tuned_key
+from companion.evaluation.px4compare import Autopilot
 from companion.flight.fly import FlightConfig, prepare
 from companion.mission import load_mission
 
@@ -37,3 +38,15 @@ def test_fly_flies_the_gains_tuned_under_its_estimate() -> None:
                                               method=method, estimate=estimate))
             key = tuned_key(table, "px4", variant, estimate)
             assert tracker.method.gains == table["px4"][key], (method, estimate)
+
+
+def test_px4_compare_tells_the_companion_what_each_autopilot_estimates(tmp_path: Path) -> None:
+    def told(kind: str, *sitl_args: str) -> str:
+        return Autopilot(kind, tmp_path, 0, None, sitl_args).estimate
+
+    assert told("px4-rtk") == "vision"  # EKF2 on RTK-grade GNSS
+    assert told("px4-stock") == "gnss"
+    assert told("sitl") == "ideal"
+    assert told("sitl", "--estimate", "vision") == "vision"  # the live check's SITL
+    assert told("sitl", "--estimate", "mocap@50ms") == "mocap"
+    assert told("sitl", "--estimate", "my-profile.yaml") == "ideal"  # no gains tuned for it

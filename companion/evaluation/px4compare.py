@@ -75,6 +75,7 @@ AUTOPILOTS = ("px4-stock", "px4-rtk", "sitl")
 # (`fly --estimate`): EKF2 on PX4's stock GNSS, EKF2 on RTK-grade GNSS (about a centimetre,
 # correlated: `vision`), our SITL (the truth unless --sitl-args gives it an --estimate)
 ESTIMATE_OF = {"px4-stock": "gnss", "px4-rtk": "vision", "sitl": "ideal"}
+FLY_ESTIMATES = ("ideal", "mocap", "vision", "gnss")  # what `fly --estimate` takes
 METHODS = METHOD_CHOICES
 
 
@@ -104,6 +105,16 @@ class Autopilot:
     _sitl: SitlProcess | None = None
     booted: int = 0
     truth_csv: Path | None = None  # our SITL's truth log of the current boot
+
+    @property
+    def estimate(self) -> str:
+        """The estimate the companion is told it flies on: our SITL's `--estimate PROFILE`
+        (its profile name, a delay suffix dropped; a profile file: ideal), else the kind's."""
+        args = list(self.sitl_args)
+        if self.kind == "sitl" and "--estimate" in args[:-1]:
+            name = args[args.index("--estimate") + 1].split("@", 1)[0]
+            return name if name in FLY_ESTIMATES else "ideal"
+        return ESTIMATE_OF[self.kind]
 
     def start(self) -> None:
         if self.kind.startswith("px4"):
@@ -158,7 +169,7 @@ def fly_once(ap: Autopilot, condition: Condition, method: str, mission: Path,
                 gcs.set(before)
             cmd = [sys.executable, "-m", "companion", "fly", str(mission), "--url", ap.url,
                    "--fc", "px4", "--method", method, "--log", str(log_dir),
-                   "--estimate", ESTIMATE_OF[ap.kind],
+                   "--estimate", ap.estimate,
                    "--speed", f"{ap.time_scale:g}", "--corridor-m", f"{CORRIDOR_M:g}",
                    *(fly_args if method == "best" else ())]
             proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
