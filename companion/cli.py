@@ -339,6 +339,14 @@ def _dataset(args: argparse.Namespace) -> int:
     return 0
 
 
+def _model_path(name: str) -> Path:
+    """A model given by directory, else by a shipped model's name (params/models/NAME)."""
+    from mtcommon.data import data_path
+
+    given = Path(name)
+    return given if given.exists() else data_path(Path("params/models") / given)
+
+
 def _train(args: argparse.Namespace) -> int:
     from dataclasses import replace
 
@@ -355,10 +363,8 @@ def _train(args: argparse.Namespace) -> int:
     init, init_from = None, None
     if args.init is not None:
         from companion.learning.model import load_model
-        from mtcommon.data import data_path
 
-        given = Path(args.init)
-        init_from = given if given.exists() else data_path(Path("params/models") / given)
+        init_from = _model_path(args.init)
         init = load_model(init_from)
         args.features, args.mode = init.features.name, init.adaptation.mode
     model = train_model(ds, cfg, features=args.features, mode=args.mode,
@@ -400,16 +406,11 @@ def _report_flights(args: argparse.Namespace) -> int:
     from companion.learning.dataset import load_dataset
     from companion.learning.model import load_model
     from companion.learning.report import flights_report, markdown, write_report
-    from mtcommon.data import data_path
 
     if not args.models:
         raise ValueError("predict-report --flights: name the models to score with --models "
                          "(e.g. broad-state-px4,out/my-model)")
-    models = {}
-    for name in args.models.split(","):
-        given = Path(name)
-        models[name] = load_model(given if given.exists()
-                                  else data_path(Path("params/models") / given))
+    models = {name: load_model(_model_path(name)) for name in args.models.split(",")}
     rows = flights_report(load_dataset(args.flights), models, k=load_learning_config().support)
     write_report(rows, args.out)
     print(markdown(rows))

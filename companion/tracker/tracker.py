@@ -139,7 +139,7 @@ class Tracker:
         self._a_ok = False
         self._age = 0.0  # s, how old the last observed state was when it arrived
         self._age_smooth = 0.0  # s, its running mean (latency compensation) ...
-        self._ages = 0  # ... over this many ages so far
+        self._ages = 0  # ... over this many ages so far (counted up to AGE_SMOOTHING_STEPS)
 
     # ------------------------------------------------------------------ state
     @property
@@ -214,8 +214,8 @@ class Tracker:
         is the plain one over the first ages (an exponential one seeded with the first age
         would hold on to it for a second: the first sample of a delayed stream can be fresh,
         and the lag then stayed 0 through the K samples the model adapts on)."""
-        self._ages += 1
-        self._age_smooth += (age_s - self._age_smooth) / min(self._ages, AGE_SMOOTHING_STEPS)
+        self._ages = min(self._ages + 1, AGE_SMOOTHING_STEPS)
+        self._age_smooth += (age_s - self._age_smooth) / self._ages
         steps = self._age_smooth / self.dt
         lag = self._lag
         if steps > lag + 0.5 + LAG_HYSTERESIS or steps < lag - 0.5 - LAG_HYSTERESIS:
