@@ -92,6 +92,27 @@ def test_noise_of_a_vehicle_does_not_depend_on_its_batch() -> None:
     assert not np.array_equal(crowd.sensed_position[1], crowd.sensed_position[2])
 
 
+def test_setting_one_vehicle_leaves_the_others_streams_alone() -> None:
+    """The evaluator sets each row's estimate in turn, the same seed for every variant of a
+    start; setting a row must not step the noise of rows set before it (it did: row i of n
+    took n - i steps, and identical gains scored 2.01-2.29 cm on one tuning set), nor must a
+    later row's longer delay, which resizes every row's ring."""
+    vision = load_estimate("vision")
+    alone = make_engine([[]], fc="pd", start=(0.0, 0.0, -1.0))
+    alone.set_estimate(vision, seed=7)
+    rows = make_engine([[]] * 4, fc="pd", start=(0.0, 0.0, -1.0))
+    for row in range(3):
+        rows.set_estimate(vision, rows=[row], seed=7)
+    rows.set_estimate(replace(vision, delay_s=0.05), rows=[3], seed=7)
+    for e in (alone, rows):
+        for _ in range(20):
+            e.set_setpoint(position=HOVER.position)
+            e.advance(25)
+    for row in range(4):
+        assert np.array_equal(alone.sensed_position[0], rows.sensed_position[row])
+    assert np.array_equal(alone.estimate_position[0], rows.estimate_position[0])
+
+
 def test_ideal_is_bit_for_bit_the_truth() -> None:
     faults = [[ThrustLoss.paper(2, 0.7)]]
     plain = make_engine(faults, fc="px4")

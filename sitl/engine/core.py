@@ -139,10 +139,15 @@ class Engine:
         s.sp[:] = np.nan
         self._prime()
 
-    def _prime(self) -> None:
+    def _prime(self, rows: npt.NDArray[np.intp] | None = None, refill: bool = True) -> None:
+        """The estimate of now for `rows` (all by default), their delay rings filled with it;
+        `refill`: every other row's ring too (it was resized). Only the primed rows' noise
+        streams advance: a vehicle's noise must not depend on which others were set after it."""
         s = self.state
-        s.est[:, L.E_NEXT] = s.t
-        prime(s.x, s.xe, s.est, s.est_p, s.faults, s.ring, s.t)
+        fresh = np.zeros(self.n, dtype=np.bool_)
+        fresh[np.arange(self.n) if rows is None else rows] = True
+        s.est[fresh, L.E_NEXT] = s.t
+        prime(s.x, s.xe, s.est, s.est_p, s.faults, s.ring, s.t, fresh, refill)
 
     def reset_on_ground(self, position: npt.ArrayLike, yaw: npt.ArrayLike = 0.0) -> None:
         """All vehicles at rest on the ground, disarmed (z is forced to 0)."""
@@ -179,9 +184,10 @@ class Engine:
             s.est[i, L.E_GM:L.E_GM + 9] = profile.initial_errors(int(sd))
             self.estimates[int(i)] = profile
         need = int(s.est_p[:, L.EP_DELAY].max()) + 1
-        if need != s.ring.shape[1]:
+        resized = need != s.ring.shape[1]
+        if resized:
             s.ring = np.zeros((self.n, need, L.N_R))
-        self._prime()
+        self._prime(idx, refill=resized)
 
     @property
     def estimating(self) -> bool:

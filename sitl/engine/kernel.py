@@ -53,9 +53,14 @@ def advance_rows(X: Array, XE: Array, M: Array, S: Array, F: Array, W: Array, E:
 
 
 @njit(cache=True)
-def prime(X: Array, XE: Array, E: Array, P: Array, F: Array, R: Array, t: float) -> None:
-    """The estimate of time t for every vehicle, and every ring slot filled with it (a reset)."""
+def prime(X: Array, XE: Array, E: Array, P: Array, F: Array, R: Array, t: float,
+          fresh: npt.NDArray[np.bool_], refill: bool) -> None:
+    """The estimate of time t for the `fresh` vehicles (a reset: their noise stream takes one
+    step), and every ring slot filled with it; with `refill`, every other vehicle's ring too
+    (a resized ring), with the estimate it has, its noise stream untouched."""
     for i in range(X.shape[0]):
-        sense(i, X, XE, E, P, F, t)
-        for s in range(R.shape[1]):
-            publish(i, XE, R, s, t)
+        if fresh[i]:
+            sense(i, X, XE, E, P, F, t)
+        if fresh[i] or refill:
+            for s in range(R.shape[1]):
+                publish(i, XE, R, s, t)
