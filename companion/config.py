@@ -52,6 +52,13 @@ class Lookahead(_Strict):
     step_gain: float = Field(gt=0.0, le=1.0)  # share of the predicted error corrected per step
     before_k: Literal["rule", "prior"] = "rule"  # before K samples: the non-learned rule, or the
                                                   # look-ahead through the unadapted meta-model
+    # measured: the forecast is corrected by the model's own bias, measured every step by
+    # replaying the last `horizon` setpoints actually sent from the state observed that long ago
+    # and comparing with the states observed since (offset-free prediction: a model that is a
+    # little wrong about the fault no longer leaves its error as a steady deviation)
+    bias: Literal["none", "measured"] = "none"
+    bias_window_steps: int = Field(default=20, ge=1, le=10_000)  # its running mean's span, applied
+                                                                # once that many are measured
 
 
 Law = Literal["none", "observed", "paper", "lookahead"]

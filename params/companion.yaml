@@ -40,5 +40,8 @@ methods:
       horizon: 8               # steps (0.4 s at 20 Hz): the PD profile has answered a change by then
       step_gain: 0.4           # share of the forecast error corrected per step
       before_k: prior          # before K samples: the look-ahead through the unadapted meta-model
+      bias: measured           # the forecast corrected by the model's own bias, measured by
+                               # replaying the last horizon (docs/tracker.md)
     profiles:                  # the cascade answers slower (0.8 s), and on it the non-learned rule
-      px4: {lookahead: {horizon: 16, step_gain: 0.4, before_k: rule}}   # did better before K
+      px4: {lookahead: {horizon: 16, step_gain: 0.4, before_k: rule, bias: none}}   # did better before K;
+                               # the measured bias lost on the tuning set here (docs/tracker.md)

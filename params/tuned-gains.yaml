@@ -13,12 +13,12 @@ gains:
     no_relearn: {kp: 0.5, ki: 0.1, kd: 0.0}   # 7.93 cm on the tuning set (defaults 8.56)
     oracle_paper: {kp: 2.0, ki: 0.1, kd: 0.5}   # 4.03 cm on the tuning set (defaults 4.19)
     oracle_best: {kp: 0.5, ki: 0.1, kd: 0.0}   # 0.82 cm on the tuning set (defaults 0.82)
-    best: {kp: 0.5, ki: 0.1, kd: 0.0}   # 1.24 cm on the tuning set (defaults 1.24), tuned 2026-12-15
-    no_predictor@mocap: {kp: 1.0, ki: 0.1, kd: 0.5}   # 4.56 cm on the tuning set (defaults 4.56), tuned 2026-12-16
-    no_predictor@vision: {kp: 1.0, ki: 0.1, kd: 0.5}   # 5.05 cm on the tuning set (defaults 5.05), tuned 2026-12-16
-    best@mocap: {kp: 0.5, ki: 0.1, kd: 0.5}   # 1.09 cm on the tuning set (defaults 1.14), tuned 2026-12-17
-    best@vision: {kp: 2.0, ki: 0.1, kd: 0.25}   # 1.95 cm on the tuning set (defaults 2.29), tuned 2026-12-17
-    best@mocap@50ms: {kp: 0.5, ki: 0.1, kd: 0.25}   # 1.45 cm on the tuning set (defaults 1.51), tuned 2026-12-17
+    best: {kp: 0.5, ki: 0.1, kd: 0.0}   # 1.03 cm on the tuning set (defaults 1.03), tuned 2026-12-17
+    no_predictor@mocap: {kp: 1.0, ki: 0.1, kd: 0.5}   # 4.56 cm on the tuning set (defaults 4.56), tuned 2026-12-17
+    no_predictor@vision: {kp: 1.0, ki: 0.1, kd: 0.5}   # 5.07 cm on the tuning set (defaults 5.07), tuned 2026-12-17
+    best@mocap: {kp: 0.5, ki: 0.1, kd: 0.0}   # 1.06 cm on the tuning set (defaults 1.06), tuned 2026-12-17
+    best@vision: {kp: 0.5, ki: 0.1, kd: 0.0}   # 2.20 cm on the tuning set (defaults 2.20), tuned 2026-12-17
+    best@mocap@50ms: {kp: 0.5, ki: 0.1, kd: 0.0}   # 1.39 cm on the tuning set (defaults 1.39), tuned 2026-12-17
     no_predictor@mocap@50ms: {kp: 1.0, ki: 0.1, kd: 0.5}   # 5.42 cm on the tuning set (defaults 5.42), tuned 2026-12-17
   px4:
     paper: {kp: 2.0, ki: 0.1, kd: 0.25}   # 10.81 cm on the tuning set (defaults 11.99), tuned 2026-12-15
@@ -28,9 +28,9 @@ gains:
     oracle_paper: {kp: 3.0, ki: 0.5, kd: 0.5}   # 6.62 cm on the tuning set (defaults 10.38)
     oracle_best: {kp: 0.5, ki: 0.5, kd: 0.0}   # 2.65 cm on the tuning set (defaults 3.07)
     best: {kp: 3.0, ki: 1.0, kd: 0.25}   # 3.13 cm on the tuning set (defaults 4.67)
-    no_predictor@mocap: {kp: 3.0, ki: 0.1, kd: 0.5}   # 7.54 cm on the tuning set (defaults 11.07), tuned 2026-12-16
-    no_predictor@vision: {kp: 3.0, ki: 0.1, kd: 0.5}   # 7.86 cm on the tuning set (defaults 11.30), tuned 2026-12-16
-    best@mocap: {kp: 3.0, ki: 1.0, kd: 0.0}   # 2.97 cm on the tuning set (defaults 4.58), tuned 2026-12-17
-    best@vision: {kp: 2.0, ki: 0.5, kd: 0.0}   # 3.81 cm on the tuning set (defaults 5.22), tuned 2026-12-17
-    best@mocap@50ms: {kp: 3.0, ki: 0.5, kd: 0.25}   # 3.72 cm on the tuning set (defaults 5.21), tuned 2026-12-17
-    no_predictor@mocap@50ms: {kp: 3.0, ki: 0.1, kd: 0.5}   # 9.21 cm on the tuning set (defaults 11.83), tuned 2026-12-17
+    no_predictor@mocap: {kp: 3.0, ki: 0.1, kd: 0.5}   # 7.54 cm on the tuning set (defaults 11.06), tuned 2026-12-17
+    no_predictor@vision: {kp: 3.0, ki: 0.1, kd: 0.5}   # 7.86 cm on the tuning set (defaults 11.30), tuned 2026-12-17
+    best@mocap: {kp: 3.0, ki: 1.0, kd: 0.25}   # 2.91 cm on the tuning set (defaults 4.61), tuned 2026-12-17
+    best@vision: {kp: 2.0, ki: 1.0, kd: 0.0}   # 3.81 cm on the tuning set (defaults 5.13), tuned 2026-12-17
+    best@mocap@50ms: {kp: 3.0, ki: 0.5, kd: 0.0}   # 3.68 cm on the tuning set (defaults 5.23), tuned 2026-12-17
+    no_predictor@mocap@50ms: {kp: 3.0, ki: 0.1, kd: 0.5}   # 9.18 cm on the tuning set (defaults 11.82), tuned 2026-12-17

@@ -20,10 +20,11 @@ PUBLISHED = Path(__file__).resolve().parents[1] / "docs" / "results" / "eval.jso
 
 def test_ideal_reproduces_the_published_rows_exactly() -> None:
     """`ideal` is the first version's evaluator, bit for bit, for rows whose method did not
-    change (best and the rule correct z on the roll-bias scenarios since; F1* is not one)."""
+    change (best and the rule correct z on the roll-bias scenarios since, F1* is not one; best
+    on PD corrects its forecasts by the model's measured bias since 2026-12-17, on PX4 not)."""
     published = {(r["scenario"], r["fc"], r["variant"]): r
                  for r in json.loads(PUBLISHED.read_text())["rows"]}
-    rows, _ = evaluate(scenarios=["F1*-slalom"], fcs=["pd"], variants=["baseline", "best"],
+    rows, _ = evaluate(scenarios=["F1*-slalom"], fcs=["px4"], variants=["baseline", "best"],
                        runs=8, workers=1, progress=False, estimates=["ideal"])
     for r in rows:
         old = published[(r.scenario, r.fc, r.variant)]

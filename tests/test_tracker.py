@@ -12,6 +12,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from companion.config import Gains, Method, Monitor, TrackerConfig, load_tracker_config
+from companion.learning.features import StepInputs
 from companion.learning.model import Model, load_model
 from companion.tracker import (
     Command,
@@ -24,6 +25,7 @@ from companion.tracker import (
     relearn,
 )
 from companion.tracker.laws import clamp_norm, lookahead_step, pid
+from companion.tracker.predictor import ModelPredictor
 from companion.trajectory import through
 from mtcommon.data import params_dir
 
@@ -116,6 +118,10 @@ def test_pid_and_lookahead_step_by_hand() -> None:
                        np.array([1.0, 1.0, 0.0]), 0.5, 0.2)
     # e = -(0.1 + 0.3) / 2 = -0.2 on north; ki d = 0.01 on down, masked away
     assert np.allclose(c, [-0.1, 0.01, 0.0])
+    # the vehicle has been landing 0.1 m north of the forecasts: e = -0.2 - 0.1
+    c = lookahead_step(np.array([0.0, 0.01, 0]), p_d, expected, np.array([0, 0, 0.05]),
+                       np.array([1.0, 1.0, 0.0]), 0.5, 0.2, bias=np.array([0.1, 0, 0]))
+    assert np.allclose(c, [-0.15, 0.01, 0.0])
     assert np.allclose(clamp_norm(np.array([3.0, 4.0, 0]), 1.0), [0.6, 0.8, 0])
 
 
@@ -354,3 +360,39 @@ def test_the_lag_follows_a_constant_delay_from_the_first_steps(ages: list[float]
     assert lags[5] == lag_early
     assert lags[-1] == lag_at_end
     assert len(set(lags[5:])) == 1  # and it holds
+
+
+def _steady_deviation(bias: str) -> float:
+    """|d| over the last second of a 9 s line flown by the look-ahead, on a plant that is the
+    shipped PD model itself plus a sideways drift of 2 mm per step (4 cm/s) that the model does not
+    know (a fault it was not adapted to)."""
+    model = load_model(params_dir() / "models" / "broad-state-pd")
+    base = load_tracker_config().method("best").for_profile("pd")
+    assert base.lookahead is not None
+    la = base.lookahead.model_copy(update={"bias": bias, "before_k": "rule"})
+    method = base.model_copy(update={"lookahead": la, "latency": "ignore", "monitor": None})
+    tracker = Tracker(LINE, method, load_tracker_config(), predictor=ModelPredictor(model))
+    fs = model.features
+    p, v, a = np.array([0.0, 0.0, -1.0]), np.array([1.0, 0.0, 0.0]), np.zeros(3)
+    prev_sp, prev_sp_v = p.copy(), v.copy()
+    devs = []
+    for k in range(180):
+        tracker.observe(k * DT, p, v)
+        cmd = tracker.command()
+        devs.append(float(np.linalg.norm(cmd.d)))
+        x = fs.x(StepInputs(p[None], v[None], a[None], cmd.r[None], cmd.r_v[None],
+                            prev_sp[None], prev_sp_v[None], np.zeros((1, 3))))  # a_d = 0
+        p1, v1 = fs.next_state(p[None], v[None], model.predict(x), DT)
+        a = (v1[0] - v) / DT
+        p, v = p1[0] + np.array([0.0, 0.002, 0.0]), v1[0]
+        prev_sp, prev_sp_v = cmd.r, cmd.r_v
+    return float(np.mean(devs[-20:]))
+
+
+def test_the_measured_bias_removes_the_steady_deviation_a_wrong_model_leaves() -> None:
+    """Offset-free look-ahead: driving the model's forecast error to zero leaves the model's
+    own error as a steady deviation; replaying the last horizon through the model and
+    comparing with what was observed measures that error, and correcting by it removes it."""
+    without, measured = _steady_deviation("none"), _steady_deviation("measured")
+    assert without > 0.005  # the wrong model leaves half a centimetre or more
+    assert measured < 0.3 * without

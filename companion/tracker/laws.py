@@ -32,7 +32,7 @@ def clamp_norm(v: Array, limit: float) -> Array:
 
 
 def lookahead_step(c_prev: Array, p_d: Array, expected: Array, d: Array, mask: Array,
-                   step_gain: float, ki: float) -> Array:
+                   step_gain: float, ki: float, bias: Array | None = None) -> Array:
     """c(k+1) = c(k) + gain e~ + ki d(k): an integrator on the predicted future error.
 
     e~ is the time-indexed error p_d - p~ predicted through the adapted model with the
@@ -40,8 +40,12 @@ def lookahead_step(c_prev: Array, p_d: Array, expected: Array, d: Array, mask: A
     (H, 3) at k+1..k+H), where the vehicle has answered the setpoint; the observed deviation
     d(k) integrates what the model does not see. It needs the model's forecast, not its
     inverse: inverting a short-horizon rollout (a Gauss-Newton look-ahead) amplified the
-    model's errors into oscillation here (docs/tracker.md).
+    model's errors into oscillation here (docs/tracker.md). `bias`: how far the vehicle has
+    been landing from the model's forecasts over the same part of the horizon (m), added to
+    them.
     """
     half = len(p_d) // 2
     e = (p_d[half:] - expected[half:]).mean(axis=0)
+    if bias is not None:
+        e = e - bias
     return np.asarray(c_prev + (step_gain * e + ki * d) * mask)

@@ -8,6 +8,7 @@ evaluator's oracle (companion.evaluation.oracle) is the simulator itself, cloned
 from __future__ import annotations
 
 import warnings
+from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Protocol
 
@@ -63,4 +64,14 @@ class ModelPredictor:
 
         p, _ = rollout(self.model, rows(now.p), rows(now.v), rows(now.a), rows(now.prev_sp),
                        rows(now.prev_sp_v), sp, sp_v, ref_a)
+        return p
+
+    def rollouts(self, starts: Sequence[Now], sp: Array, sp_v: Array, ref_a: Array) -> Array:
+        """Positions (M, H, 3) from M different starts, along their own sequences, in one
+        rollout (the look-ahead and the replay that measures the model's bias share it)."""
+        def rows(name: str) -> Array:
+            return np.stack([getattr(s, name) for s in starts])
+
+        p, _ = rollout(self.model, rows("p"), rows("v"), rows("a"), rows("prev_sp"),
+                       rows("prev_sp_v"), sp, sp_v, ref_a)
         return p

@@ -137,6 +137,11 @@ class Tracker:
         self._due = False
         self._state_ok = False
         self._a_ok = False
+        # The model's measured bias (lookahead `bias: measured`): the last `horizon` steps' inputs
+        # and the states they led to, replayed through the model every step
+        self._replay: deque[tuple[_Sent, Array]] = deque(maxlen=la.horizon if la else 1)
+        self._bias = np.zeros(3)  # m, observed minus forecast over the horizon's second half
+        self._bias_n = 0  # measurements in its running mean (counted up to bias_window_steps)
         self._age = 0.0  # s, how old the last observed state was when it arrived
         self._age_smooth = 0.0  # s, its running mean (latency compensation) ...
         self._ages = 0  # ... over this many ages so far (counted up to AGE_SMOOTHING_STEPS)
@@ -171,11 +176,16 @@ class Tracker:
         self._valid = None
         if not self._state_ok:  # a telemetry glitch: this step flies uncorrected, learns nothing
             self._sent, self._v_prev = None, None
+            self._replay.clear()  # the replay needs an unbroken run of steps
             return False
         self._a_ok = self._v_prev is not None  # a(k) needs v(k-1)
         a = (v - self._v_prev) / self.dt if self._v_prev is not None else np.zeros(3)
         if self._sent is not None:
             self._record(p, v)
+            if self._sent.has_accel:
+                self._replay.append((self._sent, p))
+            else:
+                self._replay.clear()
             monitor = self.method.monitor
             if monitor is not None and self._model_broke:
                 self._valid = False  # a NaN or absurd prediction is a wrong one: relearn
@@ -199,6 +209,7 @@ class Tracker:
                 and len(self.history) >= self.cfg.support_k:
             x, y, steps = self.history.first(self.cfg.support_k)
             self.predictor = ModelPredictor(self.meta_model.adapt(x, y))
+            self._bias_n = 0  # another model: its own bias
             self.adapted = True
             self.training_steps = steps
         elif (self._valid is False and self.method.monitor is not None
@@ -294,6 +305,7 @@ class Tracker:
         """Swap in a relearned model (atomic: the next command uses it)."""
         self._misses = 0
         self.predictor = ModelPredictor(result.model)
+        self._bias_n = 0
         self.training_steps = result.steps
         self.relearns += 1
 
@@ -396,13 +408,51 @@ class Tracker:
         if lag:
             sp, sp_v, sp_a = (np.vstack([q, x]) for q, x in zip(pending, (sp, sp_v, sp_a),
                                                                 strict=True))
+        replay = (la.bias == "measured" and isinstance(self.predictor, ModelPredictor)
+                  and len(self._replay) == la.horizon)
         with np.errstate(all="ignore"):
-            expected = self.predictor.rollout(now, sp[None], sp_v[None], sp_a[None])[0][lag:]
+            if not replay:
+                expected = self.predictor.rollout(now, sp[None], sp_v[None], sp_a[None])[0][lag:]
+            else:
+                expected = self._forecast_and_replay(now, (sp, sp_v, sp_a))[lag:]
         if not np.isfinite(expected).all() or self._absurd(expected[0], lag + 1):
             return rule, expected[0], True  # the guard: the non-learned rule flies this step
         c = lookahead_step(self._c, p_d, expected, self._d, self._mask, la.step_gain,
-                           self.method.gains.ki)
+                           self.method.gains.ki, self._applied_bias())
         return c, expected[0], False
+
+    def _forecast_and_replay(self, now: Now, forecast: tuple[Array, Array, Array]) -> Array:
+        """The forecast (lag + H, 3) from `now`, and, in the same rollout, the replay of the last
+        H steps from the state observed H steps ago through the setpoints that drove it; the
+        replay's miss against the states observed since updates the measured bias."""
+        assert isinstance(self.predictor, ModelPredictor)
+        assert self.method.lookahead is not None
+        window = self.method.lookahead.bias_window_steps
+        first = self._replay[0][0]
+        start = Now(first.p, first.v, first.a, first.prev_sp, first.prev_sp_v)
+        length = len(forecast[0])
+        past = [np.array([getattr(e[0], name) for e in self._replay])
+                for name in ("sp", "sp_v", "ref_a")]
+        past = [np.vstack([x, np.repeat(x[-1:], length - len(x), axis=0)]) for x in past]
+        out = self.predictor.rollouts([now, start], *(np.stack([f, q]) for f, q in
+                                                      zip(forecast, past, strict=True)))
+        horizon = len(self._replay)
+        half = horizon // 2
+        observed = np.array([e[1] for e in self._replay])
+        miss = (observed[half:] - out[1, half:horizon]).mean(axis=0) * self._mask
+        if np.isfinite(miss).all() and float(np.abs(miss).max()) < self.cfg.limits.prediction_jump_max_m:
+            self._bias_n = min(self._bias_n + 1, window)
+            self._bias = self._bias + (miss - self._bias) / self._bias_n
+        return np.asarray(out[0])
+
+    def _applied_bias(self) -> Array | None:
+        """The measured bias the forecast is corrected by (None: not measured long enough)."""
+        la = self.method.lookahead
+        # not before the window is full: the first replays after an adaptation span the
+        # transient it ended, and on one 3 s tuning flight the gust they caught was chased
+        if la is None or self._bias_n < la.bias_window_steps:
+            return None
+        return self._bias
 
     def _limit(self, c: Array) -> Array:
         """|c| <= correction_max and |c(k+1) - c(k)| <= correction_speed_max * dt."""
