@@ -50,3 +50,13 @@ def test_px4_compare_tells_the_companion_what_each_autopilot_estimates(tmp_path:
     assert told("sitl", "--estimate", "vision") == "vision"  # the live check's SITL
     assert told("sitl", "--estimate", "mocap@50ms") == "mocap"
     assert told("sitl", "--estimate", "my-profile.yaml") == "ideal"  # no gains tuned for it
+
+
+def test_px4_compare_draws_another_estimate_for_each_run(tmp_path: Path) -> None:
+    """Run r of every cell boots our SITL on estimate seed r: the methods of a run fly the same
+    errors and the runs different ones (one draw for all made one draw's luck the check's)."""
+    ap = Autopilot("sitl", tmp_path, 6, None, ("--estimate", "vision"))
+    assert ap.sitl_args_for(0) == ["--estimate", "vision", "--estimate-seed", "0"]
+    assert ap.sitl_args_for(2)[-2:] == ["--estimate-seed", "2"]
+    held = Autopilot("sitl", tmp_path, 6, None, ("--estimate", "vision", "--estimate-seed", "9"))
+    assert held.sitl_args_for(2) == ["--estimate", "vision", "--estimate-seed", "9"]

@@ -116,7 +116,10 @@ class Autopilot:
             return name if name in FLY_ESTIMATES else "ideal"
         return ESTIMATE_OF[self.kind]
 
-    def start(self) -> None:
+    def start(self, run: int = 0) -> None:
+        """Boot it for run `run` of a cell: our SITL draws its estimate's errors from the run
+        (the same draw for every method and condition of that run, another for each run:
+        the flights pair as the evaluator's runs do), unless --sitl-args gives a seed."""
         if self.kind.startswith("px4"):
             if self.px4_script is None:
                 raise Px4SihError("PX4 SIH not found: give --px4-sih or set PX4_SIH")
@@ -128,8 +131,13 @@ class Autopilot:
             self.truth_csv = self.work / f"truth-{self.booted}.csv"
             self._sitl = SitlProcess.start(
                 instance=self.instance, speed=SITL_SPEED, fc="px4",
-                args=["--truth-log", str(self.truth_csv), *self.sitl_args])
+                args=["--truth-log", str(self.truth_csv), *self.sitl_args_for(run)])
         self.booted += 1
+
+    def sitl_args_for(self, run: int) -> list[str]:
+        """Our SITL's arguments for run `run`: the user's, and the run's estimate seed."""
+        seeded = "--estimate-seed" in self.sitl_args
+        return [*self.sitl_args, *(() if seeded else ("--estimate-seed", str(run)))]
 
     @property
     def url(self) -> str:
@@ -156,9 +164,9 @@ class Autopilot:
 
 
 def fly_once(ap: Autopilot, condition: Condition, method: str, mission: Path,
-             log_dir: Path, fly_args: Sequence[str] = ()) -> tuple[Path, Path]:
+             log_dir: Path, fly_args: Sequence[str] = (), run: int = 0) -> tuple[Path, Path]:
     """One boot, one `companion fly`: its log and the truth file."""
-    ap.start()
+    ap.start(run)
     try:
         with ap.ground() as gcs:
             before = dict(RTK_GNSS) if ap.kind == "px4-rtk" else {}
@@ -226,17 +234,17 @@ def compare(autopilots: Sequence[str], conditions: Sequence[str], methods: Seque
                     for run in range(runs):
                         work = Path(tmp) / kind / f"{len(flights)}-{run}"
                         flights.append(_believed(ap, CONDITIONS[cname], method, mission, work,
-                                                 say, fly_args))
+                                                 say, fly_args, run))
     return flights
 
 
 def _believed(ap: Autopilot, condition: Condition, method: str, mission: Path, work: Path,
-              say: Callable[[str], None], fly_args: Sequence[str] = ()) -> Flight:
+              say: Callable[[str], None], fly_args: Sequence[str] = (), run: int = 0) -> Flight:
     why = ""
     for attempt in range(TRIES):
         try:
             log, truth_file = fly_once(ap, condition, method, mission, work / str(attempt),
-                                       fly_args)
+                                       fly_args, run)
         except (RuntimeError, OSError, IndexError) as exc:  # incl. Px4SihError, FlightError
             why = str(exc).splitlines()[0]
             say(f"{ap.kind} / {condition.name} / {method}: the flight failed ({exc}); again")
