@@ -139,6 +139,7 @@ class Tracker:
         self._a_ok = False
         # The model's measured bias (lookahead `bias: measured`): the last `horizon` steps' inputs
         # and the states they led to, replayed through the model every step
+        self._measures_bias = la is not None and la.bias == "measured"
         self._replay: deque[tuple[_Sent, Array]] = deque(maxlen=la.horizon if la else 1)
         self._bias = np.zeros(3)  # m, observed minus forecast over the horizon's second half
         self._bias_n = 0  # measurements in its running mean (counted up to bias_window_steps)
@@ -182,10 +183,11 @@ class Tracker:
         a = (v - self._v_prev) / self.dt if self._v_prev is not None else np.zeros(3)
         if self._sent is not None:
             self._record(p, v)
-            if self._sent.has_accel:
-                self._replay.append((self._sent, p))
-            else:
-                self._replay.clear()
+            if self._measures_bias:  # the other methods keep no replay
+                if self._sent.has_accel:
+                    self._replay.append((self._sent, p))
+                else:
+                    self._replay.clear()
             monitor = self.method.monitor
             if monitor is not None and self._model_broke:
                 self._valid = False  # a NaN or absurd prediction is a wrong one: relearn
@@ -408,8 +410,7 @@ class Tracker:
         if lag:
             sp, sp_v, sp_a = (np.vstack([q, x]) for q, x in zip(pending, (sp, sp_v, sp_a),
                                                                 strict=True))
-        replay = (la.bias == "measured" and isinstance(self.predictor, ModelPredictor)
-                  and len(self._replay) == la.horizon)
+        replay = isinstance(self.predictor, ModelPredictor) and len(self._replay) == la.horizon
         with np.errstate(all="ignore"):
             if not replay:
                 expected = self.predictor.rollout(now, sp[None], sp_v[None], sp_a[None])[0][lag:]
