@@ -106,6 +106,26 @@ def _protocol_failure(exc: Exception) -> bool:
 
 
 @dataclass
+class Backoff:
+    """Retry delays (s): doubling from `first_s` up to `max_s`; `reset()` after a connection
+    that held, so that a broker restart mid-flight is retried within a second, not after the
+    delay an earlier outage grew to."""
+    first_s: float = 0.25
+    max_s: float = 8.0
+    _next_s: float = field(default=0.0, init=False)
+
+    def __post_init__(self) -> None:
+        self.reset()
+
+    def reset(self) -> None:
+        self._next_s = self.first_s
+
+    def next(self) -> float:
+        delay, self._next_s = self._next_s, min(self._next_s * 2, self.max_s)
+        return delay
+
+
+@dataclass
 class GroundLink:
     cfg: MqttConfig
     dropped: int = 0  # messages lost to a full queue while the broker was away
@@ -176,8 +196,9 @@ class GroundLink:
 
     async def run(self) -> None:
         """Connect, publish, listen; reconnect with backoff. Returns only when cancelled."""
-        delay = 0.25
+        backoff = Backoff(max_s=self.cfg.backoff_max_s)
         while True:
+            connects = self.connects
             try:
                 await self._session()
             except asyncio.CancelledError:
@@ -185,10 +206,10 @@ class GroundLink:
             except Exception as exc:  # aiomqtt.MqttError and socket errors alike
                 if self.connects == 0 and _protocol_failure(exc):
                     self.mqtt5 = not self.mqtt5  # never connected yet: try the other version
-                log.info("mqtt %s:%d: %s; retrying in %.1f s", self.cfg.host, self.cfg.port, exc,
-                         delay)
-            await asyncio.sleep(delay)
-            delay = min(delay * 2, self.cfg.backoff_max_s)
+                if self.connects > connects:
+                    backoff.reset()  # a link that held: a broker restart is retried at once
+                log.info("mqtt %s:%d: %s; retrying", self.cfg.host, self.cfg.port, exc)
+            await asyncio.sleep(backoff.next())  # _session only ever ends by raising
 
     async def _session(self) -> None:
         c = self.cfg
@@ -210,10 +231,14 @@ class GroundLink:
                             "received (set the broker's max_packet_size)", c.host, c.port)
             await client.publish(c.topic("status"), self._stamped("status", {"state": "online"}),
                                  qos=1, retain=True)
-            tasks = [asyncio.create_task(self._drain(client), name="mqtt-publish")]
             if c.commands:  # without commands the topic is not even subscribed
                 await client.subscribe(c.topic("cmd"), qos=1)
-                tasks.append(asyncio.create_task(self._listen(client), name="mqtt-commands"))
+            # The listener runs with or without commands: its message stream is what ends, with
+            # MqttError, when the connection does. A QoS 1 publish alone would wait out aiomqtt's
+            # 10 s for a PUBACK from a broker already gone, and hold the reconnection back
+            # (measured: test_ground_reconnect.py).
+            tasks = [asyncio.create_task(self._drain(client), name="mqtt-publish"),
+                     asyncio.create_task(self._listen(client), name="mqtt-commands")]
             try:
                 done, _ = await asyncio.wait(tasks, return_when=asyncio.FIRST_COMPLETED)
                 for task in done:
@@ -236,8 +261,8 @@ class GroundLink:
             qos, retain = KINDS.get(kind, (0, False))
             try:
                 await client.publish(c.topic(kind), payload, qos=qos, retain=retain)
-            except Exception:
-                self._requeue(kind, payload)  # not lost with the connection
+            except BaseException:  # the connection's error, or its end seen by the listener
+                self._requeue(kind, payload)  # not lost with the connection (at least once)
                 raise
             self.sent += 1
             # A cancel that lands as the publish completes can be swallowed on the way (3.11's
@@ -270,6 +295,8 @@ class GroundLink:
                 await asyncio.sleep(0.1)  # a failure that repeats does not spin
 
     def _on_command(self, message: aiomqtt.Message) -> None:
+        if not self.cfg.commands:
+            return  # nothing is subscribed then; a stray message is not a command
         raw = message.payload  # not copied: the check refuses an oversized one by its length
         payload = raw if isinstance(raw, bytes | bytearray) else str(raw).encode()
         try:
