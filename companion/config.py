@@ -50,8 +50,10 @@ class Monitor(_Strict):
 class Lookahead(_Strict):
     horizon: PositiveInt  # steps the model's forecast reaches
     step_gain: float = Field(gt=0.0, le=1.0)  # share of the predicted error corrected per step
-    before_k: Literal["rule", "prior"] = "rule"  # before K samples: the non-learned rule, or the
-                                                  # look-ahead through the unadapted meta-model
+    # before K samples: the non-learned rule; the look-ahead through the unadapted meta-model
+    # (prior); or through the meta-model adapted every step on the samples so far (adapt: the
+    # ridge adaptation is centred on the meta-learned layer, so a few samples move it a little)
+    before_k: Literal["rule", "prior", "adapt"] = "rule"
     # measured: the forecast is corrected by the model's own bias, measured every step by
     # replaying the last `horizon` setpoints actually sent from the state observed that long ago
     # and comparing with the states observed since (offset-free prediction: a model that is a

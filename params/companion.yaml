@@ -39,7 +39,7 @@ methods:
     lookahead:
       horizon: 8               # steps (0.4 s at 20 Hz): the PD profile has answered a change by then
       step_gain: 0.4           # share of the forecast error corrected per step
-      before_k: prior          # before K samples: the look-ahead through the unadapted meta-model
+      before_k: adapt          # before K: the look-ahead through the meta-model adapted on the samples so far
       bias: measured           # the forecast corrected by the model's own bias, measured by
                                # replaying the last horizon (docs/tracker.md)
     profiles:                  # the cascade answers slower (0.8 s), and on it the non-learned rule

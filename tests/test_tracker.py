@@ -396,3 +396,43 @@ def test_the_measured_bias_removes_the_steady_deviation_a_wrong_model_leaves() -
     without, measured = _steady_deviation("none"), _steady_deviation("measured")
     assert without > 0.005  # the wrong model leaves half a centimetre or more
     assert measured < 0.3 * without
+
+
+def test_before_k_adapt_flies_the_model_adapted_on_the_samples_so_far() -> None:
+    """before_k: adapt: from the first sample on, the look-ahead's model is the meta-model
+    adapted on every sample taken so far (ridge centred on the meta-learned layer, so it fits
+    them at least as well as the prior); from K on, the first K only, as before."""
+    model = load_model(params_dir() / "models" / "broad-state-pd")
+    base = load_tracker_config().method("best").for_profile("pd")
+    assert base.lookahead is not None
+    la = base.lookahead.model_copy(update={"before_k": "adapt", "bias": "none"})
+    method = base.model_copy(update={"lookahead": la, "latency": "ignore", "monitor": None})
+    conf = load_tracker_config()
+    tracker = Tracker(LINE, method, conf, model=model)
+    assert tracker.predictor is None  # nothing to adapt on yet
+    k_support = conf.support_k
+    p, v = np.array([0.0, 0.0, -1.0]), np.array([1.0, 0.0, 0.0])
+    rng = np.random.default_rng(3)
+    fitted_before_k = 0
+    for k in range(k_support + 5):
+        tracker.observe(k * DT, p, v)
+        assert tracker.history is not None
+        n = len(tracker.history)
+        if 0 < n < k_support:
+            assert not tracker.adapted
+            assert isinstance(tracker.predictor, ModelPredictor)
+            x, y, _ = tracker.history.first(n)
+            own = tracker.predictor.model.predict(x)
+            assert np.allclose(own, model.adapt(x, y).predict(x))  # on all n samples, in order
+            assert np.sum((own - y) ** 2) <= np.sum((model.predict(x) - y) ** 2) + 1e-12
+            fitted_before_k += 1
+        cmd = tracker.command()
+        p = cmd.r + rng.normal(0.0, 0.01, 3)  # a vehicle that follows, off by a centimetre
+        v = cmd.r_v
+    assert fitted_before_k >= k_support - 2
+    assert tracker.adapted
+    assert isinstance(tracker.predictor, ModelPredictor)
+    assert tracker.history is not None
+    x, y, _ = tracker.history.first(k_support)
+    assert np.allclose(tracker.predictor.model.predict(x),
+                       model.adapt(x, y).predict(x))  # the first K, not every sample since
