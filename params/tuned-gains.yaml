@@ -13,12 +13,12 @@ gains:
     no_relearn: {kp: 0.5, ki: 0.1, kd: 0.0}   # 7.93 cm on the tuning set (defaults 8.56)
     oracle_paper: {kp: 2.0, ki: 0.1, kd: 0.5}   # 4.03 cm on the tuning set (defaults 4.19)
     oracle_best: {kp: 0.5, ki: 0.1, kd: 0.0}   # 0.82 cm on the tuning set (defaults 0.82)
-    best: {kp: 0.5, ki: 0.1, kd: 0.0}   # 1.03 cm on the tuning set (defaults 1.03), tuned 2026-12-17
+    best: {kp: 0.5, ki: 0.1, kd: 0.0}   # 0.90 cm on the tuning set (defaults 0.91), tuned 2026-12-17
     no_predictor@mocap: {kp: 1.0, ki: 0.1, kd: 0.5}   # 4.56 cm on the tuning set (defaults 4.56), tuned 2026-12-17
     no_predictor@vision: {kp: 1.0, ki: 0.1, kd: 0.5}   # 5.07 cm on the tuning set (defaults 5.07), tuned 2026-12-17
-    best@mocap: {kp: 0.5, ki: 0.1, kd: 0.0}   # 1.06 cm on the tuning set (defaults 1.06), tuned 2026-12-17
-    best@vision: {kp: 0.5, ki: 0.1, kd: 0.0}   # 2.20 cm on the tuning set (defaults 2.20), tuned 2026-12-17
-    best@mocap@50ms: {kp: 0.5, ki: 0.1, kd: 0.0}   # 1.39 cm on the tuning set (defaults 1.39), tuned 2026-12-17
+    best@mocap: {kp: 0.5, ki: 0.1, kd: 0.0}   # 0.93 cm on the tuning set (defaults 0.93), tuned 2026-12-17
+    best@vision: {kp: 0.5, ki: 0.1, kd: 0.25}   # 2.02 cm on the tuning set (defaults 2.05), tuned 2026-12-17
+    best@mocap@50ms: {kp: 3.0, ki: 0.1, kd: 0.5}   # 1.37 cm on the tuning set (defaults 1.40), tuned 2026-12-17
     no_predictor@mocap@50ms: {kp: 1.0, ki: 0.1, kd: 0.5}   # 5.42 cm on the tuning set (defaults 5.42), tuned 2026-12-17
   px4:
     paper: {kp: 2.0, ki: 0.1, kd: 0.25}   # 10.81 cm on the tuning set (defaults 11.99), tuned 2026-12-15
