@@ -7,6 +7,7 @@ import asyncio
 import os
 import signal
 import time
+from collections.abc import Callable
 from pathlib import Path
 
 import pytest
@@ -17,9 +18,9 @@ from tests.broker import mosquitto
 pytestmark = pytest.mark.mavlink  # a broker subprocess, like the flight tests
 
 
-async def wait_until(cond: object, timeout_s: float, what: str) -> None:
+async def wait_until(cond: Callable[[], bool], timeout_s: float, what: str) -> None:
     deadline = time.monotonic() + timeout_s
-    while not cond():  # type: ignore[operator]
+    while not cond():
         assert time.monotonic() < deadline, what
         await asyncio.sleep(0.05)
 

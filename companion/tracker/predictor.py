@@ -59,12 +59,7 @@ class ModelPredictor:
             p1, _ = fs.next_state(now.p[None], now.v[None], self.model.predict(x), self.model.dt)
             return p1[:, None, :]
 
-        def rows(x: Array) -> Array:
-            return np.repeat(x[None, :], m, axis=0)
-
-        p, _ = rollout(self.model, rows(now.p), rows(now.v), rows(now.a), rows(now.prev_sp),
-                       rows(now.prev_sp_v), sp, sp_v, ref_a)
-        return p
+        return self.rollouts([now] * m, sp, sp_v, ref_a)
 
     def rollouts(self, starts: Sequence[Now], sp: Array, sp_v: Array, ref_a: Array) -> Array:
         """Positions (M, H, 3) from M different starts, along their own sequences, in one

@@ -101,8 +101,7 @@ class Tracker:
         if self.meta_model is not None and la is not None and la.before_k == "prior":
             # the meta-learned prior predicts before K samples exist (it is a model too)
             self.predictor = ModelPredictor(self.meta_model)
-        self._adapts_before_k = (self.meta_model is not None and la is not None
-                                 and la.before_k == "adapt")
+        self._adapts_before_k = la is not None and la.before_k == "adapt"
         correct_z = correct_z or method.axes == "xyz"
         self.axes = np.array([0, 1, 2] if correct_z else [0, 1])
         self._mask = np.zeros(3)
@@ -209,19 +208,14 @@ class Tracker:
         self._d_prev, self._d = self._d, nearest - p
         if self.correcting:
             self._integrate(self._d)
+        n = len(self.history) if self.history is not None else 0
         if self.meta_model is not None and not self.adapted and self.history is not None \
-                and len(self.history) >= self.cfg.support_k:
-            x, y, steps = self.history.first(self.cfg.support_k)
+                and (n >= self.cfg.support_k or (self._adapts_before_k and n > 0)):
+            # the first K samples; before them (before_k: adapt) every sample so far
+            x, y, steps = self.history.first(min(n, self.cfg.support_k))
             self.predictor = ModelPredictor(self.meta_model.adapt(x, y))
             self._bias_n = 0  # another model: its own bias
-            self.adapted = True
-            self.training_steps = steps
-        elif (self._adapts_before_k and not self.adapted and self.history is not None
-              and len(self.history) > 0):  # before K (before_k: adapt): on what there is
-            assert self.meta_model is not None
-            x, y, steps = self.history.first(len(self.history))
-            self.predictor = ModelPredictor(self.meta_model.adapt(x, y))
-            self._bias_n = 0
+            self.adapted = n >= self.cfg.support_k
             self.training_steps = steps
         elif (self._valid is False and self.method.monitor is not None
               and self.method.monitor.relearn and self.meta_model is not None):
