@@ -23,8 +23,11 @@ from mavsdk.asyncio import ComponentType, Configuration, Mavsdk
 from mavsdk.asyncio.plugins.telemetry import TelemetryAsync
 from pymavlink.dialects.v20 import common as mav
 
+from sitl.mavlink import link as sitl_link
 from sitl.mavlink.codec import ParseStats, parse_datagram
+from sitl.mavlink.link import Link
 from sitl.mavlink.linkdelay import LinkDelay
+from sitl.mavlink.server import ServerOptions, SitlServer
 from sitl.mavlink.signing import (
     NEW_STREAM_WINDOW,
     KeyFileError,
@@ -380,6 +383,67 @@ def test_after_a_pause_of_the_process_queued_setpoints_are_not_flown() -> None:
     assert "the process stood still for 3." in log, log
     assert hb.custom_mode == HOLD_MODE
     assert any(t.startswith("Failsafe activated: offboard lost") for t in texts), texts
+
+
+# ---------------------------------------------------------------- in process: a drain
+def _setpoint_frame(sysid: int) -> bytes:
+    return bytes(mav.MAVLink_set_position_target_local_ned_message(
+        0, sysid, 1, mav.MAV_FRAME_LOCAL_NED, POS_ONLY, 0.0, 3.0, -1.0,
+        0, 0, 0, 0, 0, 0, 0, 0).pack(_encoder()))
+
+
+async def _queued_flood(count: int, monkeypatch: pytest.MonkeyPatch) -> tuple[SitlServer, Link]:
+    """An in-process SITL on real sockets whose offboard socket holds `count` setpoints the
+    event loop has not read yet, and whose loop last ran 0.6 s ago (a stall)."""
+    server = SitlServer(ServerOptions(instance=65))
+    await server.start()
+    link = server.links["offboard"]
+    monkeypatch.setattr(link, "datagram_received", lambda *_: None)  # the queue stays queued
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
+        for _ in range(count):
+            s.sendto(_setpoint_frame(server.system_id), ("127.0.0.1", server.options.ports["offboard"][0]))
+    server._awake = asyncio.get_running_loop().time() - 0.6
+    return server, link
+
+
+async def test_a_drain_stops_at_its_wall_budget_and_leaves_the_rest_to_the_loop(
+        monkeypatch: pytest.MonkeyPatch) -> None:
+    """A flood refills the socket as fast as it is read: the drain after a stall reads for
+    DRAIN_BUDGET_S at most (here 0 s: none read) and returns; the loop serves the rest."""
+    server, link = await _queued_flood(200, monkeypatch)
+    try:
+        monkeypatch.setattr(sitl_link, "DRAIN_BUDGET_S", 0.0)
+        count, newest = link.drain()
+        assert (count, newest) == (0, None)
+        monkeypatch.setattr(sitl_link, "DRAIN_BUDGET_S", 5.0)
+        count, newest = link.drain()
+        assert count == 200  # all of them once there is time
+        assert newest is not None
+        assert link.stale_setpoints == 199
+    finally:
+        server.close()
+
+
+async def test_the_time_a_drain_takes_is_not_the_next_stall(monkeypatch: pytest.MonkeyPatch) -> None:
+    """A drain as slow as a flood on a loaded machine (0.6 s here, beyond the 0.5 s that mean a
+    stall) is work, not a pause: the check right after it finds no second stall, so the
+    setpoint is not aged twice towards COM_OF_LOSS_T (CI once saw an offboard failsafe so)."""
+    server, link = await _queued_flood(20, monkeypatch)
+    try:
+        drain = link.drain
+
+        def slow_drain(*args: Any) -> tuple[int, Any]:
+            out = drain(*args)
+            time.sleep(0.6)
+            return out
+
+        monkeypatch.setattr(link, "drain", slow_drain)
+        assert server._stall_check()
+        assert server.stalls == 1
+        assert not server._stall_check()
+        assert server.stalls == 1
+    finally:
+        server.close()
 
 
 # ---------------------------------------------------------------------- live: latency

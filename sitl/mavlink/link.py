@@ -16,6 +16,7 @@ from __future__ import annotations
 import asyncio
 import logging
 import socket
+import time
 from collections.abc import Callable, Iterator
 from typing import Any, Literal
 
@@ -34,6 +35,10 @@ PARTNERS: tuple[Partner, ...] = ("remote", "first")
 SETPOINT_MESSAGES = frozenset({"SET_POSITION_TARGET_LOCAL_NED", "SET_POSITION_TARGET_GLOBAL_INT",
                                "SET_ATTITUDE_TARGET"})
 MAX_DRAIN = 10_000  # datagrams read at once after a stall (a default receive buffer holds ~2,000)
+# wall seconds a drain may take: a flood refills the socket as fast as it is read, so "until
+# empty" has no end; what is left after this is served by the loop as it arrives (it is no older
+# than the loop's own pace), and the simulation, its telemetry and timers run again meanwhile
+DRAIN_BUDGET_S = 0.2
 _UDP_MAX = 65_535
 StallCheck = Callable[["Link", bytes, Address], bool]
 
@@ -147,13 +152,15 @@ class Link(asyncio.DatagramProtocol):
             self.stats.errors += 1
             log.exception("%s link: handling %s failed", self.name, msg.get_type())
 
-    def _queued(self, first: tuple[bytes, Address] | None) -> Iterator[tuple[bytes, Address]]:
+    def _queued(self, first: tuple[bytes, Address] | None,
+                budget_s: float) -> Iterator[tuple[bytes, Address]]:
         if first is not None:
             yield first
         if self._in is not None:  # in flight on the emulated link: as stale as the rest
             yield from self._in.take_all()
+        deadline = time.monotonic() + budget_s
         for _ in range(MAX_DRAIN):
-            if self._sock is None:
+            if self._sock is None or time.monotonic() >= deadline:
                 return
             try:
                 data, addr = self._sock.recvfrom(_UDP_MAX)
@@ -163,14 +170,17 @@ class Link(asyncio.DatagramProtocol):
                 continue
             yield data, addr
 
-    def drain(self, first: tuple[bytes, Address] | None = None) -> tuple[int, Any]:
-        """Handle everything that queued up while the process stood still, setpoints aside.
+    def drain(self, first: tuple[bytes, Address] | None = None,
+              budget_s: float | None = None) -> tuple[int, Any]:
+        """Handle what queued up while the process stood still, setpoints aside: at most
+        MAX_DRAIN datagrams, for at most budget_s wall seconds.
 
         Returns the number of datagrams read and the newest setpoint message among them (None
         if there was none): the server decides whether it is still fresh enough to apply.
         """
         count, newest = 0, None
-        for data, addr in self._queued(first):
+        budget = DRAIN_BUDGET_S if budget_s is None else budget_s
+        for data, addr in self._queued(first, budget):
             count += 1
             for msg in self._accept(data, addr):
                 if msg.get_type() in SETPOINT_MESSAGES:

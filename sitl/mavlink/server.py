@@ -307,6 +307,11 @@ class SitlServer:
                 each.dispatch(setpoint)
             else:
                 each.stale_setpoints += 1
+        # the drain was work, not a pause: counted as one it is found as the next stall, as long
+        # as itself, and under a flood on a loaded machine (10,000 datagrams at ~0.1 ms each,
+        # before DRAIN_BUDGET_S) that came near COM_OF_LOSS_T: an offboard failsafe PX4 would
+        # not have, since the flood's own setpoints never stopped arriving
+        self._awake = self._loop.time()
         dropped = sum(each.stale_setpoints for each in self.links.values())
         log.warning("the process stood still for %.2f s; %d datagrams had queued up, %d "
                     "setpoints dropped so far (stall %d)", gap, datagrams, dropped, self.stalls)
