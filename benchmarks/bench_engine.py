@@ -79,8 +79,9 @@ def batch(n: int, sim_s: float, threads: int, estimate: str = "ideal", draws: bo
         e.threads = threads
         if estimate != "ideal":
             e.set_estimate(parse_estimate(estimate), seed=np.arange(n))
-            if not draws:
-                e.state.est_p[:, L.EP_ON] = 0.0
+            if not draws:  # the estimate path without its noise updates; the 1 mm origin keeps
+                e.state.est_p[:, L.EP_ON] = 0.0  # it on (an estimate equal to the truth skips it)
+                e.state.est_p[:, L.EP_ORIGIN] = 0.001
         t = time.perf_counter()
         fly(e, reference=line, duration_s=sim_s, setpoint_rate_hz=20.0)
         return time.perf_counter() - t

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import statistics
 from dataclasses import replace
 from pathlib import Path
 
@@ -11,6 +12,7 @@ import pytest
 
 from mtcommon.yamlio import ParamsError
 from sitl.batch import Setpoints, fly, make_engine
+from sitl.engine.estimator import inverse_normal, normal
 from sitl.estimate import (
     GROUPS,
     IDEAL,
@@ -63,6 +65,25 @@ def test_white_part_sigma_and_whiteness() -> None:
     assert float(z.std()) == pytest.approx(0.004, rel=0.10)
     rho = float(np.mean(z[1:] * z[:-1]) / np.mean(z * z))  # one estimator period apart
     assert abs(rho) < 0.05
+
+
+def test_the_noise_stream_is_standard_normal_and_no_draw_repeats_another() -> None:
+    """Every draw of every update has its own counter: 18 per update (before, nine Box-Muller
+    pairs at a stride of 16 made the last pair of one update the first of the next, so the yaw
+    drive of one update was the x drive of the next). The quantile function is Acklam's, to
+    1e-8 of the exact one, in the tails too."""
+    exact = statistics.NormalDist()
+    for p in (1e-12, 1e-6, 0.001, 0.02, 0.024, 0.025, 0.3, 0.5, 0.77, 0.976, 0.999, 1 - 1e-9):
+        assert inverse_normal(p) == pytest.approx(exact.inv_cdf(p), rel=1e-8, abs=1e-9), p
+    updates = 20_000
+    z = np.array([[normal(123.0, float(c), j) for j in range(18)] for c in range(1, updates + 1)])
+    assert abs(z.mean()) < 0.01
+    assert z.std() == pytest.approx(1.0, abs=0.01)
+    corr = np.corrcoef(z.T)  # every pair of draws within an update: independent
+    assert np.abs(corr - np.eye(18)).max() < 0.04
+    last_first = np.corrcoef(z[:-1, 17], z[1:, 0])[0, 1]  # across consecutive updates
+    assert abs(last_first) < 0.04
+    assert not np.isin(z[1:, :2], z[:-1, 16:]).any()
 
 
 def test_output_delay_is_measured_from_the_published_estimate() -> None:

@@ -19,17 +19,21 @@ PUBLISHED = Path(__file__).resolve().parents[1] / "docs" / "results" / "eval.jso
 
 
 def test_ideal_reproduces_the_published_rows_exactly() -> None:
-    """`ideal` is the first version's evaluator, bit for bit, for rows whose method did not
+    """`ideal` is the first version's evaluator, to rounding, for rows whose method did not
     change (best and the rule correct z on the roll-bias scenarios since, F1* is not one; best
     on PD corrects its forecasts by the model's measured bias since 2026-12-17, on PX4 not)."""
     published = {(r["scenario"], r["fc"], r["variant"]): r
                  for r in json.loads(PUBLISHED.read_text())["rows"]}
     rows, _ = evaluate(scenarios=["F1*-slalom"], fcs=["px4"], variants=["baseline", "best"],
                        runs=8, workers=1, progress=False, estimates=["ideal"])
+    # bit for bit where the rows were made; another release of numba's LLVM or numpy's BLAS
+    # moves the last digits (seen on 2026-12-17: 22.741562019829093 -> ...911 for the baseline,
+    # a relative 1e-15), so the figures are held to 1e-9 relative, far below any method change
     for r in rows:
         old = published[(r.scenario, r.fc, r.variant)]
-        assert (r.avg_dev_cm, r.max_dev_cm, r.relearns) == (old["avg_dev_cm"], old["max_dev_cm"],
-                                                            old["relearns"])
+        assert r.relearns == old["relearns"]
+        assert r.avg_dev_cm == pytest.approx(old["avg_dev_cm"], rel=1e-9, abs=0.0)
+        assert r.max_dev_cm == pytest.approx(old["max_dev_cm"], rel=1e-9, abs=0.0)
         assert r.estimate == "ideal"
         assert r.estimate_floor_cm == 0.0
 

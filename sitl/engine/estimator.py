@@ -48,15 +48,50 @@ def _uniform(key: np.uint64, n: np.uint64) -> float:
     return (float(_splitmix(key + n * _GOLDEN) >> _S11) + 0.5) * _TWO_M53
 
 
+# Acklam's rational approximation of the inverse normal CDF (relative error below 1.2e-9): one
+# uniform per normal, and in the central 95 % no transcendental function at all, where
+# Box-Muller took a log, a square root, a sine and a cosine per pair (most of the estimator's
+# cost in a large batch)
+_A = (-3.969683028665376e+01, 2.209460984245205e+02, -2.759285104469687e+02,
+      1.383577518672690e+02, -3.066479806614716e+01, 2.506628277459239e+00)
+_B = (-5.447609879822406e+01, 1.615858368580409e+02, -1.556989798598866e+02,
+      6.680131188771972e+01, -1.328068155288572e+01)
+_C = (-7.784894002430293e-03, -3.223964580411365e-01, -2.400758277161838e+00,
+      -2.549732539343734e+00, 4.374664141464968e+00, 2.938163982698783e+00)
+_D = (7.784695709041462e-03, 3.224671290700398e-01, 2.445134137142996e+00,
+      3.754408661907416e+00)
+_P_LOW = 0.02425
+_DRAWS = np.uint64(18)  # per update: nine correlated drives, then nine white parts
+
+
 @njit(cache=True, inline="always")
-def normal_pair(seed: float, count: float, j: int) -> tuple[float, float]:
-    """Two independent standard normals, pair j of update `count` of stream `seed` (Box-Muller)."""
+def _tail(p: float) -> float:
+    """The inverse normal CDF below _P_LOW (negative)."""
+    q = math.sqrt(-2.0 * math.log(p))
+    num = ((((_C[0] * q + _C[1]) * q + _C[2]) * q + _C[3]) * q + _C[4]) * q + _C[5]
+    return num / ((((_D[0] * q + _D[1]) * q + _D[2]) * q + _D[3]) * q + 1.0)
+
+
+@njit(cache=True, inline="always")
+def inverse_normal(p: float) -> float:
+    """The standard normal quantile of p in (0, 1)."""
+    if p < _P_LOW:
+        return _tail(p)
+    if p > 1.0 - _P_LOW:
+        return -_tail(1.0 - p)
+    q = p - 0.5
+    r = q * q
+    num = (((((_A[0] * r + _A[1]) * r + _A[2]) * r + _A[3]) * r + _A[4]) * r + _A[5]) * q
+    return num / (((((_B[0] * r + _B[1]) * r + _B[2]) * r + _B[3]) * r + _B[4]) * r + 1.0)
+
+
+@njit(cache=True, inline="always")
+def normal(seed: float, count: float, j: int) -> float:
+    """A standard normal: draw j (0 to 17) of update `count` of stream `seed`; every draw of
+    every update has its own counter, so no two are the same number."""
     key = np.uint64(np.int64(seed))
-    n = np.uint64(np.int64(count)) * np.uint64(16) + np.uint64(2 * j)
-    u1 = _uniform(key, n)
-    u2 = _uniform(key, n + np.uint64(1))
-    r = math.sqrt(-2.0 * math.log(u1))
-    return r * math.cos(2.0 * math.pi * u2), r * math.sin(2.0 * math.pi * u2)
+    n = np.uint64(np.int64(count)) * _DRAWS + np.uint64(j)
+    return inverse_normal(_uniform(key, n))
 
 
 @njit(cache=True, inline="always")
@@ -80,15 +115,16 @@ def update_errors(i: int, E: Array, P: Array) -> None:
     # each group's decay and drive once per update, not once per component (the same numbers)
     d0, d1, d2, d3, d4 = (_decay(P, i, 0, period), _decay(P, i, 1, period), _decay(P, i, 2, period),
                           _decay(P, i, 3, period), _decay(P, i, 4, period))
+    seed = P[i, L.EP_SEED]
     for j in range(9):
-        a, b = normal_pair(P[i, L.EP_SEED], count, j)
         g = _GROUP[j]
         phi, drive = d0 if g == 0 else d1 if g == 1 else d2 if g == 2 else d3 if g == 3 else d4
         if phi >= 0.0:
-            E[i, L.E_GM + j] = phi * E[i, L.E_GM + j] + drive * a
+            E[i, L.E_GM + j] = phi * E[i, L.E_GM + j] + drive * normal(seed, count, j)
         else:
             E[i, L.E_GM + j] = 0.0
-        E[i, L.E_WHITE + j] = P[i, L.EP_WHITE + g] * b
+        white = P[i, L.EP_WHITE + g]  # a group without a white part draws nothing (counters:
+        E[i, L.E_WHITE + j] = white * normal(seed, count, 9 + j) if white != 0.0 else 0.0  # no shift)
 
 
 @njit(cache=True)
