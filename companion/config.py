@@ -173,16 +173,39 @@ def load_tuned_gains(path: str | Path | None = None) -> dict[str, dict[str, Gain
     return validated(_TunedFile, data, p, root, "expected `gains:` by FC profile").gains
 
 
+def _delay_ms(label: str) -> float | None:
+    """The delay of an estimate label (`mocap@50ms`: 50.0; `mocap`: 0.0), None if unreadable."""
+    _, at, delay = label.partition("@")
+    if not at:
+        return 0.0
+    try:
+        return float(delay.removesuffix("ms"))
+    except ValueError:
+        return None
+
+
 def tuned_key(table: dict[str, dict[str, Gains]], fc: str | None, key: str,
               estimate: str = "ideal") -> str:
-    """Which tuned gains a variant flies under an estimate profile: `key@vision@50ms`, else
-    `key@vision` (tuned by `companion tune --estimate vision`), else `key` (tuned on the truth)."""
-    if estimate != "ideal":
-        profile = estimate.split("@", 1)[0]
-        for candidate in (f"{key}@{estimate}", f"{key}@{profile}"):
-            if candidate in table.get(fc or "", {}):
-                return candidate
-    return key
+    """Which tuned gains a variant flies under an estimate profile: those tuned under the
+    profile at the latency nearest the one flown (`key@mocap@50ms` for mocap@40ms, `key@mocap`
+    for mocap@20ms; a tie takes the shorter latency), else `key` (tuned on the truth).
+
+    The latency decides because it changes what the correction should do (issue 12's sweep:
+    on PX4 under mocap, `best` with the gains tuned without latency lost the weak roll biases
+    drawn with 15-60 ms to the rule and won every one drawn below 15 ms)."""
+    if estimate == "ideal":
+        return key
+    mine = table.get(fc or "", {})
+    if f"{key}@{estimate}" in mine:
+        return f"{key}@{estimate}"
+    profile = estimate.split("@", 1)[0]
+    flown = _delay_ms(estimate)
+    tuned = {d: k for k in mine
+             if (k == f"{key}@{profile}" or k.startswith(f"{key}@{profile}@"))
+             and (d := _delay_ms(k.split("@", 1)[1])) is not None}
+    if not tuned or flown is None:
+        return key
+    return tuned[min(tuned, key=lambda d: (abs(d - flown), d))]
 
 
 def method_for(cfg: TrackerConfig, name: str, fc: str | None = None, *,

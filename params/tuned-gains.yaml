@@ -20,6 +20,8 @@ gains:
     best@vision: {kp: 0.5, ki: 0.1, kd: 0.25}   # 2.02 cm on the tuning set (defaults 2.05), tuned 2026-12-17
     best@mocap@50ms: {kp: 3.0, ki: 0.1, kd: 0.5}   # 1.37 cm on the tuning set (defaults 1.40), tuned 2026-12-17
     no_predictor@mocap@50ms: {kp: 1.0, ki: 0.1, kd: 0.5}   # 5.42 cm on the tuning set (defaults 5.42), tuned 2026-12-17
+    best@vision@50ms: {kp: 0.5, ki: 0.1, kd: 0.0}   # 2.71 cm on the tuning set (defaults 2.76), tuned 2026-12-17
+    no_predictor@vision@50ms: {kp: 1.0, ki: 0.1, kd: 0.5}   # 6.00 cm on the tuning set (defaults 6.00), tuned 2026-12-17
   px4:
     paper: {kp: 2.0, ki: 0.1, kd: 0.25}   # 10.81 cm on the tuning set (defaults 11.99), tuned 2026-12-15
     no_predictor: {kp: 3.0, ki: 0.1, kd: 0.5}   # 7.61 cm on the tuning set (defaults 11.13)
@@ -34,3 +36,5 @@ gains:
     best@vision: {kp: 2.0, ki: 1.0, kd: 0.0}   # 3.81 cm on the tuning set (defaults 5.13), tuned 2026-12-17
     best@mocap@50ms: {kp: 3.0, ki: 0.5, kd: 0.0}   # 3.68 cm on the tuning set (defaults 5.23), tuned 2026-12-17
     no_predictor@mocap@50ms: {kp: 3.0, ki: 0.1, kd: 0.5}   # 9.18 cm on the tuning set (defaults 11.82), tuned 2026-12-17
+    best@vision@50ms: {kp: 3.0, ki: 0.5, kd: 0.5}   # 4.86 cm on the tuning set (defaults 6.39), tuned 2026-12-17
+    no_predictor@vision@50ms: {kp: 3.0, ki: 0.1, kd: 0.5}   # 9.96 cm on the tuning set (defaults 12.45), tuned 2026-12-17

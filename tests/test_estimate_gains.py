@@ -17,7 +17,13 @@ def test_the_most_specific_tuned_key_wins_and_the_truths_is_the_fallback() -> No
     g = Gains(kp=1.0, ki=0.1, kd=0.0)
     table = {"px4": {"best": g, "best@vision": g, "best@vision@50ms": g}}
     assert tuned_key(table, "px4", "best", "vision@50ms") == "best@vision@50ms"
-    assert tuned_key(table, "px4", "best", "vision@20ms") == "best@vision"
+    assert tuned_key(table, "px4", "best", "vision@20ms") == "best@vision"  # nearer 0 than 50
+    assert tuned_key(table, "px4", "best", "vision@25ms") == "best@vision"  # a tie: the shorter
+    assert tuned_key(table, "px4", "best", "vision@40ms") == "best@vision@50ms"
+    assert tuned_key(table, "px4", "best", "vision@80ms") == "best@vision@50ms"
+    assert tuned_key(table, "px4", "best", "mocap@40ms") == "best"  # not tuned under mocap
+    only_late = {"px4": {"best": g, "best@vision@50ms": g}}
+    assert tuned_key(only_late, "px4", "best", "vision") == "best@vision@50ms"
     assert tuned_key(table, "px4", "best", "vision") == "best@vision"
     assert tuned_key(table, "px4", "best", "gnss") == "best"  # not tuned under gnss
     assert tuned_key(table, "px4", "best", "ideal") == "best"

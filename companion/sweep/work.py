@@ -13,13 +13,13 @@ from typing import Any
 import numpy as np
 from threadpoolctl import threadpool_limits
 
-from companion.config import TrackerConfig, load_tracker_config, load_tuned_gains
+from companion.config import Method, TrackerConfig, load_tracker_config, load_tuned_gains
 from companion.evaluation.runs import Flight, RowSpec, Run, fly_rows
 from companion.evaluation.variants import Models, Variant, load_variants, variant_method
 from companion.metrics import path_deviation, tracking_error
 from companion.sweep.grid import Case, Chunk
 from companion.trajectory import Trajectory
-from sitl.estimate import parse_estimate
+from sitl.estimate import estimate_label, parse_estimate
 from sitl.faults import fault_spec
 
 Row = dict[str, Any]
@@ -56,16 +56,24 @@ def _run(chunk: Chunk, sweep: str, param_columns: tuple[str, ...]) -> list[Row]:
     cfg, variants, models, tuned = _setup()
     traj = chunk.mission.trajectory()
     obstacles = tuple(chunk.mission.obstacles_ned())
-    methods = {v: variant_method(variants[v], cfg, chunk.fc, tuned=tuned, estimate=chunk.estimate)
-               for v in chunk.variants}
+    methods: dict[tuple[str, str], Method] = {}
+
+    def method(v: str, label: str) -> Method:
+        """The variant's gains tuned nearest the case's own latency (tuned_key)."""
+        if (v, label) not in methods:
+            methods[v, label] = variant_method(variants[v], cfg, chunk.fc, tuned=tuned,
+                                               estimate=label)
+        return methods[v, label]
+
     profile = parse_estimate(chunk.estimate)
     specs: list[RowSpec] = []
     for case in chunk.cases:
         flight = Flight(chunk.family, traj, case.faults, chunk.model_family, chunk.correct_z,
                         obstacles)
         est = profile if case.estimate_delay_s is None else profile.with_delay(case.estimate_delay_s)
+        label = estimate_label(est)
         # the estimate's noise follows the case, so every variant flies the same errors
-        specs.extend(RowSpec(flight, variants[v], methods[v], case.start, case.seed,
+        specs.extend(RowSpec(flight, variants[v], method(v, label), case.start, case.seed,
                              case.start_index, est, case.seed) for v in chunk.variants)
     runs = fly_rows(specs, chunk.fc, cfg=cfg, models=models, hold_s=chunk.hold_s)
     rows: list[Row] = []
