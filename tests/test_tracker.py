@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 import time
 from concurrent.futures import Future, ThreadPoolExecutor
 from dataclasses import dataclass
@@ -360,6 +361,52 @@ def test_the_lag_follows_a_constant_delay_from_the_first_steps(ages: list[float]
     assert lags[5] == lag_early
     assert lags[-1] == lag_at_end
     assert len(set(lags[5:])) == 1  # and it holds
+
+
+@dataclass
+class Kinematic:
+    """A predictor that says: the vehicle moves at the velocity setpoint, one step each."""
+
+    def rollout(self, now: Now, sp: np.ndarray, sp_v: np.ndarray, ref_a: np.ndarray) -> np.ndarray:
+        out: np.ndarray = now.p + DT * np.cumsum(sp_v, axis=1)
+        return out
+
+
+@pytest.mark.parametrize("age_steps", [0.6, 1.6, 2.0])
+def test_forecasts_start_at_the_states_exact_valid_time(age_steps: float) -> None:
+    """A state valid a fraction of a step ago was driven partly by the setpoint before: on a
+    vehicle that flies its velocity setpoint exactly, each validation prediction lands on the
+    state observed L + 1 steps later (L the whole steps of its age), though the setpoint
+    velocity changes every step on a curve. Taking the state as a whole number of steps old
+    misses by the fraction times the change (checked too, so the case is not trivial)."""
+    curve = through([[0, 0, -1], [5, 5, -1], [10, 0, -1]], durations=[5.0, 5.0],
+                    start_velocity=[1, 0, 0], end_velocity=[1, 0, 0])
+    t = Tracker(curve, load_tracker_config().method("best"), cfg(), predictor=Kinematic())
+    fine = 100  # integration steps per setpoint step
+    h = DT / fine
+    delay = round(age_steps * fine)
+    p = np.array([0.0, 0.0, -1.0])
+    vel = [np.array([1.0, 0.0, 0.0])] * (delay + 1)  # the velocity flown at each fine step
+    track = [p - vel[0] * h * i for i in range(delay, 0, -1)] + [p]  # positions, fine steps
+    observed, predicted, naive = [], [], []
+    for k in range(60):
+        t.observe(k * DT, track[-1 - delay], vel[-1 - delay], age_s=delay * h)
+        observed.append(track[-1 - delay])
+        cmd = t.command()
+        predicted.append(cmd.validation)
+        naive.append(track[-1 - delay] + DT * cmd.r_v)
+        for _ in range(fine):  # the vehicle flies r_v until the next step
+            vel.append(cmd.r_v)
+            track.append(track[-1] + h * cmd.r_v)
+    lag = math.floor(age_steps)
+    assert t.lag_steps == lag
+    assert t.lag_fraction == pytest.approx(age_steps - lag)
+    later = np.array(observed[lag + 1 + 5:])  # from the fifth step on: the log holds the age
+    miss = np.abs(np.array(predicted[5:len(observed) - lag - 1]) - later).max()
+    assert miss < 1e-9
+    if age_steps % 1:
+        naive_miss = np.abs(np.array(naive[5:len(observed) - lag - 1]) - later).max()
+        assert naive_miss > 1e-5
 
 
 def _steady_deviation(bias: str) -> float:

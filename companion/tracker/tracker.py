@@ -34,8 +34,7 @@ from companion.trajectory import Trajectory
 Array = npt.NDArray[np.float64]
 NAN3 = np.full(3, np.nan)
 MAX_LAG_STEPS = 10  # a state older than this many steps is used as if it were that old
-AGE_SMOOTHING_STEPS = 20  # the age's running mean spans about this many steps (1 s at 20 Hz)
-LAG_HYSTERESIS = 0.15  # of a step: the lag changes only when the age is clearly past a half
+AGE_WINDOW_STEPS = 20  # the age is the median of the last this many (1 s at 20 Hz)
 
 
 class Phase(StrEnum):
@@ -124,10 +123,12 @@ class Tracker:
         self._c = np.zeros(3)
         self._sent: _Sent | None = None
         self._validation = NAN3
-        # Latency (methods with `latency: compensate`): the observed state is `_lag` steps old.
-        # The setpoints sent since it was valid are known, so samples pair each state with the
-        # setpoint that really drove it, and forecasts start from it through those setpoints.
+        # Latency (methods with `latency: compensate`): the observed state is `_lag` + `_frac`
+        # steps old. The setpoints sent since it was valid are known, so samples pair each state
+        # with the setpoint that really drove it (with a fraction, the two it spanned, weighted
+        # by their time), and forecasts start from it through those setpoints.
         self._lag = 0
+        self._frac = 0.0
         self._log: deque[tuple[int, Array, Array, Array]] = deque(maxlen=MAX_LAG_STEPS + 2)
         self._validations: deque[tuple[int, Array]] = deque(maxlen=MAX_LAG_STEPS + 2)
         self._last_r: Array | None = None
@@ -145,14 +146,18 @@ class Tracker:
         self._bias = np.zeros(3)  # m, observed minus forecast over the horizon's second half
         self._bias_n = 0  # measurements in its running mean (counted up to bias_window_steps)
         self._age = 0.0  # s, how old the last observed state was when it arrived
-        self._age_smooth = 0.0  # s, its running mean (latency compensation) ...
-        self._ages = 0  # ... over this many ages so far (counted up to AGE_SMOOTHING_STEPS)
+        self._ages: deque[float] = deque(maxlen=AGE_WINDOW_STEPS)  # the last ages, s
 
     # ------------------------------------------------------------------ state
     @property
     def lag_steps(self) -> int:
         """Whole setpoint steps the observed state is taken to be old (latency compensation)."""
         return self._lag
+
+    @property
+    def lag_fraction(self) -> float:
+        """The part of a step the observed state is old beyond `lag_steps`, in [0, 1)."""
+        return self._frac
 
     @property
     def ready(self) -> bool:
@@ -170,7 +175,7 @@ class Tracker:
         (the estimate's output delay and the link's). True when a relearn is due."""
         self._age = max(0.0, float(age_s)) if math.isfinite(age_s) else 0.0
         if self.method.latency == "compensate":
-            self._lag = self._lag_of(self._age)
+            self._lag, self._frac = self._lag_of(self._age)
         p, v = np.asarray(p, dtype=float).copy(), np.asarray(v, dtype=float).copy()
         self._t = float(t)
         self._state_ok = bool(np.isfinite(p).all() and np.isfinite(v).all())
@@ -222,21 +227,19 @@ class Tracker:
             self._due = True
         return self._due
 
-    def _lag_of(self, age_s: float) -> int:
-        """Whole steps the state is old, from its age smoothed over about a second and with
-        hysteresis: in flight the age jitters with the telemetry's sampling and the link, and a
-        lag flipping between two values would pair samples with alternating setpoints. A
-        constant delay (the estimator's, the evaluator's) gives its exact step count. The mean
-        is the plain one over the first ages (an exponential one seeded with the first age
-        would hold on to it for a second: the first sample of a delayed stream can be fresh,
-        and the lag then stayed 0 through the K samples the model adapts on)."""
-        self._ages = min(self._ages + 1, AGE_SMOOTHING_STEPS)
-        self._age_smooth += (age_s - self._age_smooth) / self._ages
-        steps = self._age_smooth / self.dt
-        lag = self._lag
-        if steps > lag + 0.5 + LAG_HYSTERESIS or steps < lag - 0.5 - LAG_HYSTERESIS:
-            lag = round(steps)
-        return max(0, min(MAX_LAG_STEPS, lag))
+    def _lag_of(self, age_s: float) -> tuple[int, float]:
+        """Steps the state is old (whole, and the fraction beyond), from the median age of about
+        the last second. In flight the age jitters with the telemetry's sampling and the link;
+        the one-step model needs states a step apart, so they are taken to be valid on a grid
+        one step apart, at the typical age. A constant delay (the estimator's, the evaluator's)
+        gives its exact age from the first samples on; the median ignores a first sample of a
+        delayed stream that came fresh (a mean held on to it, and the model adapted on K
+        samples paired with the wrong setpoints)."""
+        self._ages.append(age_s)
+        # to a millionth of a step: 0.15 s / 0.05 s is 2.9999999999999996, three whole steps
+        steps = round(min(float(np.median(self._ages)) / self.dt, float(MAX_LAG_STEPS)), 6)
+        lag = math.floor(steps)
+        return lag, steps - lag
 
     def _judge(self, miss: Array, monitor: Monitor) -> bool:
         """s(k): is the last validation prediction's miss (per axis, m) within the monitor's
@@ -263,25 +266,28 @@ class Tracker:
                 return value
         return NAN3
 
-    def _pending(self) -> tuple[Array, Array, Array]:
-        """The setpoints sent since the observed state was valid: (lag, 3) each."""
-        if self._lag == 0:
-            return np.empty((0, 3)), np.empty((0, 3)), np.empty((0, 3))
-        first = self._k - self._lag
-        rows = [e for e in self._log if e[0] >= first]
-        if len(rows) < self._lag:  # the flight is younger than the lag: nothing to replay
-            return np.empty((0, 3)), np.empty((0, 3)), np.empty((0, 3))
-        return (np.array([e[1] for e in rows]), np.array([e[2] for e in rows]),
-                np.array([e[3] for e in rows]))
+    def _inputs(self, sp: Array, sp_v: Array,
+                ref_a: Array) -> tuple[int, float, tuple[Array, Array, Array]]:
+        """The setpoints that drive the observed state on from its valid time, one per step
+        (L + n, 3 each), given the n to send from now on; with L and f, the state's age in steps
+        (whole, and the fraction beyond) they were formed for.
 
-    def _driving(self, r: Array, r_v: Array, ref_a: Array) -> tuple[Array, Array, Array]:
-        """The setpoint that drives the observed state to the next observed one (sent _lag
-        steps ago; without a lag, the one being sent now)."""
-        if self._lag > 0:
-            for k, sp, sp_v, a in self._log:
-                if k == self._k - self._lag:
-                    return sp, sp_v, a
-        return r, r_v, ref_a
+        The state observed at step k was valid at t(k) - (L + f) dt; the setpoint sent at step j
+        holds from t(j) to t(j + 1), so each step from the valid time spans the last f of one
+        setpoint and the first 1 - f of the next: its input is their time-weighted mean. Before
+        the flight has sent as many as that needs, the state is taken as fresh."""
+        lag, frac = self._lag, self._frac
+        first = self._k - lag - (frac > 0.0)
+        if first == self._k:
+            return 0, 0.0, (sp, sp_v, ref_a)
+        rows = [e for e in self._log if e[0] >= first]
+        if len(rows) < self._k - first:  # the flight is younger than the state's age
+            return 0, 0.0, (sp, sp_v, ref_a)
+        seq = [np.vstack([np.array([e[i] for e in rows]), now])
+               for i, now in ((1, sp), (2, sp_v), (3, ref_a))]
+        if frac > 0.0:
+            seq = [frac * x[:-1] + (1.0 - frac) * x[1:] for x in seq]
+        return lag, frac, (seq[0], seq[1], seq[2])
 
     def _record(self, p: Array, v: Array) -> None:
         s = self._sent
@@ -324,7 +330,6 @@ class Tracker:
         prev_sp = self._sent.sp if self._sent is not None else pd_
         prev_sp_v = self._sent.sp_v if self._sent is not None else vd_
         now = Now(self._p, self._v, self._a, prev_sp, prev_sp_v)
-        pending = self._pending()
         c = np.zeros(3)
         if not self._state_ok or law == "none":
             pass
@@ -343,7 +348,7 @@ class Tracker:
         elif law == "lookahead":
             c = pid(self._d, self._d_prev, self._integral, self.method.gains)
             if self.predictor is not None:  # from K samples on, the look-ahead takes over from c(k)
-                c, prediction, fallback = self._lookahead(now, t_next, c, pending)
+                c, prediction, fallback = self._lookahead(now, t_next, c)
         c = self._limit(c * self._mask)
         r = pd_ + c
         if self.method.velocity == "feedforward" or self._last_r is None or not self.correcting:
@@ -353,8 +358,9 @@ class Tracker:
         r_v = clamp_norm(r_v, lim.speed_max_m_s)
         validation = NAN3
         self._model_broke = fallback
+        *_, driving = self._inputs(r[None], r_v[None], ad_[None])
         if self.predictor is not None and self._state_ok and law != "none":
-            validation = self._predict(now, r, r_v, ad_, pending)
+            validation = self._predict(now, *driving)
             if not np.isfinite(validation).all():
                 validation = NAN3
                 self._model_broke = True
@@ -364,8 +370,8 @@ class Tracker:
         self._log.append((self._k, r, r_v, ad_))
         self._last_r = r
         self._c = c
-        if self._state_ok:
-            sp, sp_v, sp_a = self._driving(r, r_v, ad_)
+        if self._state_ok:  # what drives the observed state to the next one
+            sp, sp_v, sp_a = (x[0] for x in driving)
             self._sent = _Sent(self._p, self._v, self._a, sp, sp_v, prev_sp, prev_sp_v, sp_a,
                                has_accel=self._a_ok)
         self._k += 1
@@ -380,17 +386,15 @@ class Tracker:
             return self.trajectory.arc_length(self._t)
         return self._progress
 
-    def _predict(self, now: Now, sp: Array, sp_v: Array, ref_a: Array,
-                 pending: tuple[Array, Array, Array] | None = None) -> Array:
-        """p~(k+1) under sp: from the observed state through the pending setpoints, if any."""
+    def _predict(self, now: Now, sp: Array, sp_v: Array, ref_a: Array) -> Array:
+        """Where the vehicle is after the setpoint sequences (n, 3) (or one setpoint, (3,))."""
         assert self.predictor is not None
-        if pending is None or len(pending[0]) == 0:
-            out: Array = self.predictor.rollout(now, sp[None, None], sp_v[None, None],
-                                                ref_a[None, None])[0, 0]
+        if sp.ndim == 1 or len(sp) == 1:
+            out: Array = self.predictor.rollout(now, sp.reshape(1, 1, 3), sp_v.reshape(1, 1, 3),
+                                                ref_a.reshape(1, 1, 3))[0, 0]
             return out
-        seq = [np.vstack([q, x[None]]) for q, x in zip(pending, (sp, sp_v, ref_a), strict=True)]
         with np.errstate(all="ignore"):
-            path = self.predictor.rollout(now, seq[0][None], seq[1][None], seq[2][None])[0]
+            path = self.predictor.rollout(now, sp[None], sp_v[None], ref_a[None])[0]
         return np.asarray(path[-1])
 
     def _absurd(self, prediction: Array, steps: int = 1) -> bool:
@@ -400,28 +404,27 @@ class Tracker:
         limit = self.cfg.limits.prediction_jump_max_m
         return bool(drift.max() > limit or drift @ drift > limit * limit)
 
-    def _lookahead(self, now: Now, t_next: float, rule: Array,
-                   pending: tuple[Array, Array, Array]) -> tuple[Array, Array, bool]:
+    def _lookahead(self, now: Now, t_next: float, rule: Array) -> tuple[Array, Array, bool]:
         """The next correction from the model's forecast over the horizon, the correction held;
         with a lag, the forecast starts at the observed state and replays the pending setpoints."""
         la = self.method.lookahead
         assert la is not None
         assert self.predictor is not None
-        p_d, v_d, a_d = self.trajectory.sample(t_next + self.dt * np.arange(la.horizon))
-        lag = len(pending[0])
-        sp, sp_v, sp_a = p_d + self._c, v_d, a_d
-        if lag:
-            sp, sp_v, sp_a = (np.vstack([q, x]) for q, x in zip(pending, (sp, sp_v, sp_a),
-                                                                strict=True))
+        ahead = self.dt * np.arange(la.horizon)
+        p_d, v_d, a_d = self.trajectory.sample(t_next + ahead)
+        lag, frac, inputs = self._inputs(p_d + self._c, v_d, a_d)
         replay = isinstance(self.predictor, ModelPredictor) and len(self._replay) == la.horizon
         with np.errstate(all="ignore"):
             if not replay:
-                expected = self.predictor.rollout(now, sp[None], sp_v[None], sp_a[None])[0][lag:]
+                expected = self.predictor.rollout(now, *(x[None] for x in inputs))[0][lag:]
             else:
-                expected = self._forecast_and_replay(now, (sp, sp_v, sp_a))[lag:]
+                expected = self._forecast_and_replay(now, inputs)[lag:]
         if not np.isfinite(expected).all() or self._absurd(expected[0], lag + 1):
             return rule, expected[0], True  # the guard: the non-learned rule flies this step
-        c = lookahead_step(self._c, p_d, expected, self._d, self._mask, la.step_gain,
+        # the forecast lies on the observed state's time grid, a fraction of a step before the
+        # setpoints' grid: it is compared with the path at its own times
+        target = p_d if frac == 0.0 else self.trajectory.sample(t_next - frac * self.dt + ahead)[0]
+        c = lookahead_step(self._c, target, expected, self._d, self._mask, la.step_gain,
                            self.method.gains.ki, self._applied_bias())
         return c, expected[0], False
 
