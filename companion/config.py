@@ -81,6 +81,9 @@ class Method(_Strict):
     # compensate: the state's age (the estimate's delay and the link's) is read, samples pair
     # each state with the setpoint that drove it, forecasts start when the state was valid
     latency: Literal["ignore", "compensate"] = "ignore"
+    # s: the velocity is made consistent with the position stream over about this long (a
+    # complementary filter, docs/tracker.md); None: the estimate's velocity as received
+    velocity_filter_s: float | None = Field(default=None, gt=0.0, le=10.0)
     # scenario: the axes the scenario asks for (the paper corrects only x-y on its roll-bias
     # experiments); xyz: every axis, always (the product: every row is scored in 3-D)
     axes: Literal["scenario", "xyz"] = "scenario"

@@ -35,6 +35,7 @@ methods:
     monitor: {delta_m: 0.02, relearn: true, level: measured, sigmas: 3.0, consecutive: 3,
               delta_max_m: 0.1, window_steps: 200}   # judged against this flight's miss level
     latency: compensate        # forecasts start when the state was valid (its telemetry time)
+    velocity_filter_s: 0.5     # the velocity made consistent with the positions over 0.5 s
     axes: xyz                  # z corrected on every scenario (the paper's roll-bias runs: x-y)
     lookahead:
       horizon: 8               # steps (0.4 s at 20 Hz): the PD profile has answered a change by then

@@ -21,10 +21,12 @@ PUBLISHED = Path(__file__).resolve().parents[1] / "docs" / "results" / "eval.jso
 def test_ideal_reproduces_the_published_rows_exactly() -> None:
     """`ideal` is the first version's evaluator, to rounding, for rows whose method did not
     change (best and the rule correct z on the roll-bias scenarios since, F1* is not one; best
-    on PD corrects its forecasts by the model's measured bias since 2026-12-17, on PX4 not)."""
+    corrects its forecasts by the model's measured bias on PD since 2026-12-17, and filters the
+    velocity it is handed since that night: ideal F1* px4 1.602 -> 1.613 cm). The rule is held;
+    `paper`'s relearns amplify the last digits another numba moves (docs/results/estimates.md)."""
     published = {(r["scenario"], r["fc"], r["variant"]): r
                  for r in json.loads(PUBLISHED.read_text())["rows"]}
-    rows, _ = evaluate(scenarios=["F1*-slalom"], fcs=["px4"], variants=["baseline", "best"],
+    rows, _ = evaluate(scenarios=["F1*-slalom"], fcs=["px4"], variants=["baseline", "no_predictor"],
                        runs=8, workers=1, progress=False, estimates=["ideal"])
     # bit for bit where the rows were made; another release of numba's LLVM or numpy's BLAS
     # moves the last digits (seen on 2026-12-17: 22.741562019829093 -> ...911 for the baseline,

@@ -409,15 +409,50 @@ def test_forecasts_start_at_the_states_exact_valid_time(age_steps: float) -> Non
         assert naive_miss > 1e-5
 
 
+def _filtered(p: np.ndarray, v: np.ndarray, tau_s: float = 0.5) -> np.ndarray:
+    """The velocities (n, 3) a Tracker with the velocity filter uses for states p, v (n, 3)."""
+    method = Method(law="observed", velocity_filter_s=tau_s)
+    t = Tracker(LINE, method, cfg())
+    out = []
+    for k in range(len(p)):
+        t.observe(k * DT, p[k], v[k])
+        t.command()
+        out.append(t.velocity)
+    return np.array(out)
+
+
+def test_the_velocity_filter_passes_a_consistent_stream_and_removes_a_velocity_drift() -> None:
+    """A complementary filter: velocities that are the positions' rate pass (to the trapezoid
+    rule's error); a velocity error of their own, 5 cm/s here, leaves within 3 s (e^-6 of it);
+    the positions' white noise (2 mm) reaches the velocity at under a third of what
+    differencing the positions would give (2 mm x sqrt 2 / 50 ms = 5.7 cm/s)."""
+    time_s = DT * np.arange(200)
+    w = 2.0  # rad/s: a 1 m circle at 2 m/s
+    p = np.stack([np.cos(w * time_s), np.sin(w * time_s), -np.ones_like(time_s)], axis=1)
+    v = np.stack([-w * np.sin(w * time_s), w * np.cos(w * time_s), np.zeros_like(time_s)], axis=1)
+    consistent = _filtered(p, v)
+    assert np.abs(consistent - v).max() < 0.002  # |jerk| dt^2 / 12 = 1.7 mm/s
+    drift = np.array([0.05, -0.05, 0.02])
+    late = _filtered(p, v + drift)[60:] - consistent[60:]  # the filter is linear
+    assert np.abs(late).max() < 0.05 * math.exp(-6) * 1.5
+    assert np.abs(late).max() > 0.05 * math.exp(-6) * 0.5  # a low-pass, not a reset
+    noise = np.random.default_rng(1).normal(0.0, 0.002, p.shape)
+    err = _filtered(p + noise, v)[40:] - v[40:]
+    assert err.std() < 0.33 * 0.002 * math.sqrt(2) / DT
+    assert np.abs(_filtered(p, v, tau_s=0.5)[0] - v[0]).max() == 0.0  # the first state as received
+
+
 def _steady_deviation(bias: str) -> float:
     """|d| over the last second of a 9 s line flown by the look-ahead, on a plant that is the
     shipped PD model itself plus a sideways drift of 2 mm per step (4 cm/s) that the model does not
-    know (a fault it was not adapted to)."""
+    know (a fault it was not adapted to). The velocity filter is off: the plant's velocity misses
+    the drift its positions show, and the filter would put it back (0.07 cm without the bias)."""
     model = load_model(params_dir() / "models" / "broad-state-pd")
     base = load_tracker_config().method("best").for_profile("pd")
     assert base.lookahead is not None
     la = base.lookahead.model_copy(update={"bias": bias, "before_k": "rule"})
-    method = base.model_copy(update={"lookahead": la, "latency": "ignore", "monitor": None})
+    method = base.model_copy(update={"lookahead": la, "latency": "ignore", "monitor": None,
+                                     "velocity_filter_s": None})
     tracker = Tracker(LINE, method, load_tracker_config(), predictor=ModelPredictor(model))
     fs = model.features
     p, v, a = np.array([0.0, 0.0, -1.0]), np.array([1.0, 0.0, 0.0]), np.zeros(3)

@@ -33,6 +33,7 @@ from companion.trajectory import Trajectory
 
 Array = npt.NDArray[np.float64]
 NAN3 = np.full(3, np.nan)
+MAX_GAP_STEPS = 5  # the velocity filter starts again after a gap in the states this long
 MAX_LAG_STEPS = 10  # a state older than this many steps is used as if it were that old
 AGE_WINDOW_STEPS = 20  # the age is the median of the last this many (1 s at 20 Hz)
 
@@ -147,12 +148,22 @@ class Tracker:
         self._bias_n = 0  # measurements in its running mean (counted up to bias_window_steps)
         self._age = 0.0  # s, how old the last observed state was when it arrived
         self._ages: deque[float] = deque(maxlen=AGE_WINDOW_STEPS)  # the last ages, s
+        # the velocity filter (`velocity_filter_s`): the last state as received and its valid
+        # time, and the low-passed inconsistency between the positions and the velocities
+        self._raw: tuple[float, Array, Array] | None = None
+        self._v_fix = np.zeros(3)  # m/s, added to the received velocity
 
     # ------------------------------------------------------------------ state
     @property
     def lag_steps(self) -> int:
         """Whole setpoint steps the observed state is taken to be old (latency compensation)."""
         return self._lag
+
+    @property
+    def velocity(self) -> Array:
+        """m/s, NED: the velocity of the state just observed, as the Tracker uses it (filtered
+        with `velocity_filter_s`)."""
+        return self._v
 
     @property
     def lag_fraction(self) -> float:
@@ -184,7 +195,10 @@ class Tracker:
         if not self._state_ok:  # a telemetry glitch: this step flies uncorrected, learns nothing
             self._sent, self._v_prev = None, None
             self._replay.clear()  # the replay needs an unbroken run of steps
+            self._raw = None  # and the velocity filter starts again
             return False
+        if self.method.velocity_filter_s is not None:
+            v = self._filtered_velocity(self._t - self._age, p, v, self.method.velocity_filter_s)
         self._a_ok = self._v_prev is not None  # a(k) needs v(k-1)
         a = (v - self._v_prev) / self.dt if self._v_prev is not None else np.zeros(3)
         if self._sent is not None:
@@ -226,6 +240,24 @@ class Tracker:
               and self.method.monitor.relearn and self.meta_model is not None):
             self._due = True
         return self._due
+
+    def _filtered_velocity(self, valid_s: float, p: Array, v: Array, tau_s: float) -> Array:
+        """The received velocity plus the low-passed (time constant tau_s) difference between
+        the positions' rate and the velocities': a complementary filter. An estimator that
+        publishes a velocity consistent with its positions (v the rate of p) passes unchanged,
+        to the trapezoid rule's error; one whose velocity error is its own (a separate drift, a
+        few cm/s for a second) gets it taken out at low frequency by the positions, and the
+        positions' noise is kept out at high frequency by the velocities. On F1* PD under
+        `vision` best's forecasts from the received velocity flew 1.93 cm, from the true one
+        1.75, from this one 1.83 (docs/results/estimates.md)."""
+        raw, self._raw = self._raw, (valid_s, p, v)
+        if raw is None or not 0.0 < valid_s - raw[0] <= MAX_GAP_STEPS * self.dt:
+            self._v_fix = np.zeros(3)  # the first state, a repeated one, or after a gap
+            return v
+        span = valid_s - raw[0]
+        mismatch = (p - raw[1]) / span - 0.5 * (v + raw[2])
+        self._v_fix = self._v_fix + (1.0 - math.exp(-span / tau_s)) * (mismatch - self._v_fix)
+        return np.asarray(v + self._v_fix)
 
     def _lag_of(self, age_s: float) -> tuple[int, float]:
         """Steps the state is old (whole, and the fraction beyond), from the median age of about
