@@ -69,3 +69,5 @@ def test_our_sitl_scored_on_its_truth_log_as_px4_on_its_ulog() -> None:
     assert 0.2 < best.truth.est_error_p50_cm < 6.0  # vision: centimetres, never zero
     assert best.truth.climbed_m > 0.8
     assert best.truth.avg_dev_cm < 10.0
+    # from the estimated home: the home estimate's error (centimetres under vision) taken out
+    assert abs(best.truth.avg_dev_from_home_cm - best.truth.avg_dev_cm) < 6.0

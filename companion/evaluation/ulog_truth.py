@@ -50,6 +50,13 @@ class TruthScore:
     climbed_m: float  # the truth's highest point above its rest: a phantom take-off shows ~0
     lag_s: float  # the companion's clock minus the autopilot's boot clock, best aligned
     align_rms_cm: float  # the companion's positions against the ULog's estimate, aligned
+    # The truth from the estimated home rather than from the truth at rest: the frame the
+    # evaluator scores in (its missions start at the local origin, with no home estimate), so
+    # the home estimate's own error is taken out. The companion flies the mission from the home
+    # it estimated at arming, off the true take-off point by the estimate's error then (1-3 cm
+    # under `vision`); `avg_dev_cm` keeps it, as the vehicle's user sees it. Exact on our SITL,
+    # whose local frame is the truth's; on PX4 SIH EKF2's origin error is taken out with it.
+    avg_dev_from_home_cm: float = float("nan")
 
 
 def load_track(path: Path) -> UlogTrack:
@@ -152,11 +159,12 @@ def score_on_truth(track: UlogTrack, traj: Trajectory, clock_s: Array, p: Array,
     truth = interp3(clock_s - lag, track.t_truth, track.truth) - rest
     est = interp3(clock_s - lag, track.t_est, track.est) - home
     dev = path_deviation(traj, truth)
+    from_home = path_deviation(traj, truth + rest - home)
     err = np.linalg.norm(est - truth, axis=1)
     climbed = float(-(track.truth[:, 2] - rest[2]).min())
     return TruthScore(100 * float(dev.mean()), 100 * float(dev.max()),
                       100 * float(np.median(err)), 100 * float(err.max()), climbed, lag,
-                      100 * rms)
+                      100 * rms, 100 * float(from_home.mean()))
 
 
 def newest_ulog(log_dir: Path) -> Path:
