@@ -12,8 +12,7 @@ from typing import Literal
 from pydantic import BaseModel, ConfigDict, Field, PositiveFloat, PositiveInt, model_validator
 
 from mtcommon.data import params_dir
-from mtcommon.yamlio import FileError, ParamsError, read_yaml, validated
-from sitl.estimate import split_estimate
+from mtcommon.yamlio import FileError, read_yaml, validated
 
 
 class _Strict(BaseModel):
@@ -177,11 +176,14 @@ def load_tuned_gains(path: str | Path | None = None) -> dict[str, dict[str, Gain
     return validated(_TunedFile, data, p, root, "expected `gains:` by FC profile").gains
 
 
-def _split(label: str) -> tuple[str, float] | None:
-    """(profile, delay s) of an estimate label or a tuned key's tail; None if it is not one."""
+def _delay_ms(label: str) -> float | None:
+    """The delay of an estimate label (`mocap@50ms`: 50.0; `mocap`: 0.0), None if unreadable."""
+    _, at, delay = label.partition("@")
+    if not at:
+        return 0.0
     try:
-        return split_estimate(label)
-    except ParamsError:
+        return float(delay.removesuffix("ms"))
+    except ValueError:
         return None
 
 
@@ -199,15 +201,14 @@ def tuned_key(table: dict[str, dict[str, Gains]], fc: str | None, key: str,
     mine = table.get(fc or "", {})
     if f"{key}@{estimate}" in mine:
         return f"{key}@{estimate}"
-    flown = _split(estimate)
-    if flown is None:
+    profile = estimate.split("@", 1)[0]
+    flown = _delay_ms(estimate)
+    tuned = {d: k for k in mine
+             if (k == f"{key}@{profile}" or k.startswith(f"{key}@{profile}@"))
+             and (d := _delay_ms(k.split("@", 1)[1])) is not None}
+    if not tuned or flown is None:
         return key
-    profile, delay_s = flown
-    tuned = {at[1]: k for k in mine if k.startswith(f"{key}@")
-             and (at := _split(k.removeprefix(f"{key}@"))) is not None and at[0] == profile}
-    if not tuned:
-        return key
-    return tuned[min(tuned, key=lambda d: (abs(d - delay_s), d))]
+    return tuned[min(tuned, key=lambda d: (abs(d - flown), d))]
 
 
 def method_for(cfg: TrackerConfig, name: str, fc: str | None = None, *,

@@ -138,24 +138,18 @@ def shipped_estimates() -> list[str]:
     return sorted(names, key=lambda n: n != "ideal")  # ideal first
 
 
-def split_estimate(spec: str) -> tuple[str, float]:
-    """(profile name, output delay in s) of `vision`, `vision@50ms` or `mocap@0.05`."""
+def parse_estimate(spec: str) -> EstimateProfile:
+    """`vision` or `vision@50ms` / `mocap@0.05` (a profile with its output delay): the CLI's form."""
     name, at, delay = spec.partition("@")
+    profile = load_estimate(name.strip())
     if not at:
-        return name.strip(), 0.0
+        return profile
     text = delay.strip()
     try:
         seconds = float(text[:-2]) / 1000.0 if text.endswith("ms") else float(text.rstrip("s"))
     except ValueError:
         raise ParamsError(f"estimate {spec!r}: the delay after @ must be like 50ms or 0.05s") from None
-    return name.strip(), seconds
-
-
-def parse_estimate(spec: str) -> EstimateProfile:
-    """`vision` or `vision@50ms` / `mocap@0.05` (a profile with its output delay): the CLI's form."""
-    name, seconds = split_estimate(spec)
-    profile = load_estimate(name)
-    return profile if "@" not in spec else profile.with_delay(seconds)
+    return profile.with_delay(seconds)
 
 
 def estimate_label(profile: EstimateProfile) -> str:

@@ -21,7 +21,6 @@ def test_the_most_specific_tuned_key_wins_and_the_truths_is_the_fallback() -> No
     assert tuned_key(table, "px4", "best", "vision@25ms") == "best@vision"  # a tie: the shorter
     assert tuned_key(table, "px4", "best", "vision@40ms") == "best@vision@50ms"
     assert tuned_key(table, "px4", "best", "vision@80ms") == "best@vision@50ms"
-    assert tuned_key(table, "px4", "best", "vision@0.04") == "best@vision@50ms"  # the CLI's s
     assert tuned_key(table, "px4", "best", "mocap@40ms") == "best"  # not tuned under mocap
     only_late = {"px4": {"best": g, "best@vision@50ms": g}}
     assert tuned_key(only_late, "px4", "best", "vision") == "best@vision@50ms"

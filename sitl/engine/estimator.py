@@ -123,9 +123,8 @@ def update_errors(i: int, E: Array, P: Array) -> None:
             E[i, L.E_GM + j] = phi * E[i, L.E_GM + j] + drive * normal(seed, count, j)
         else:
             E[i, L.E_GM + j] = 0.0
-        # a group without a white part draws nothing (each draw has its own counter: no shift)
-        white = P[i, L.EP_WHITE + g]
-        E[i, L.E_WHITE + j] = white * normal(seed, count, 9 + j) if white != 0.0 else 0.0
+        white = P[i, L.EP_WHITE + g]  # a group without a white part draws nothing (counters:
+        E[i, L.E_WHITE + j] = white * normal(seed, count, 9 + j) if white != 0.0 else 0.0  # no shift)
 
 
 @njit(cache=True)

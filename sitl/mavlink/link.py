@@ -152,12 +152,13 @@ class Link(asyncio.DatagramProtocol):
             self.stats.errors += 1
             log.exception("%s link: handling %s failed", self.name, msg.get_type())
 
-    def _queued(self, first: tuple[bytes, Address] | None) -> Iterator[tuple[bytes, Address]]:
+    def _queued(self, first: tuple[bytes, Address] | None,
+                budget_s: float) -> Iterator[tuple[bytes, Address]]:
         if first is not None:
             yield first
         if self._in is not None:  # in flight on the emulated link: as stale as the rest
             yield from self._in.take_all()
-        deadline = time.monotonic() + DRAIN_BUDGET_S
+        deadline = time.monotonic() + budget_s
         for _ in range(MAX_DRAIN):
             if self._sock is None or time.monotonic() >= deadline:
                 return
@@ -169,15 +170,17 @@ class Link(asyncio.DatagramProtocol):
                 continue
             yield data, addr
 
-    def drain(self, first: tuple[bytes, Address] | None = None) -> tuple[int, Any]:
+    def drain(self, first: tuple[bytes, Address] | None = None,
+              budget_s: float | None = None) -> tuple[int, Any]:
         """Handle what queued up while the process stood still, setpoints aside: at most
-        MAX_DRAIN datagrams, for at most DRAIN_BUDGET_S wall seconds.
+        MAX_DRAIN datagrams, for at most budget_s wall seconds.
 
         Returns the number of datagrams read and the newest setpoint message among them (None
         if there was none): the server decides whether it is still fresh enough to apply.
         """
         count, newest = 0, None
-        for data, addr in self._queued(first):
+        budget = DRAIN_BUDGET_S if budget_s is None else budget_s
+        for data, addr in self._queued(first, budget):
             count += 1
             for msg in self._accept(data, addr):
                 if msg.get_type() in SETPOINT_MESSAGES:
