@@ -377,8 +377,8 @@ def test_forecasts_start_at_the_states_exact_valid_time(age_steps: float) -> Non
     """A state valid a fraction of a step ago was driven partly by the setpoint before: on a
     vehicle that flies its velocity setpoint exactly, each validation prediction lands on the
     state observed L + 1 steps later (L the whole steps of its age), though the setpoint
-    velocity changes every step on a curve. Taking the state as a whole number of steps old
-    misses by the fraction times the change (checked too, so the case is not trivial)."""
+    velocity changes every step on a curve. Taking the state as fresh misses (checked too, so
+    the setpoints do change); the code before this compensation failed at 0.6 and 1.6 steps."""
     curve = through([[0, 0, -1], [5, 5, -1], [10, 0, -1]], durations=[5.0, 5.0],
                     start_velocity=[1, 0, 0], end_velocity=[1, 0, 0])
     t = Tracker(curve, load_tracker_config().method("best"), cfg(), predictor=Kinematic())

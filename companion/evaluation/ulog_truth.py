@@ -156,10 +156,11 @@ def score_on_truth(track: UlogTrack, traj: Trajectory, clock_s: Array, p: Array,
         raise UlogError(f"the flight log matches the ULog's estimate only to {100 * rms:.0f} cm "
                         "RMS at best: not the same flight")
     rest = track.truth[0]  # SIH starts at rest on the ground, before any arming
-    truth = interp3(clock_s - lag, track.t_truth, track.truth) - rest
+    at = interp3(clock_s - lag, track.t_truth, track.truth)  # SIH's frame
+    truth = at - rest
     est = interp3(clock_s - lag, track.t_est, track.est) - home
     dev = path_deviation(traj, truth)
-    from_home = path_deviation(traj, truth + rest - home)
+    from_home = path_deviation(traj, at - home)
     err = np.linalg.norm(est - truth, axis=1)
     climbed = float(-(track.truth[:, 2] - rest[2]).min())
     return TruthScore(100 * float(dev.mean()), 100 * float(dev.max()),

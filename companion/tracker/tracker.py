@@ -15,6 +15,7 @@ of the trajectory.
 from __future__ import annotations
 
 import math
+import statistics
 from collections import deque
 from dataclasses import dataclass
 from enum import StrEnum
@@ -78,6 +79,20 @@ class _Sent:
     prev_sp_v: Array
     ref_a: Array
     has_accel: bool  # a(k) was measured (not the first step)
+
+
+@dataclass(frozen=True)
+class _Since:
+    """The state's age in steps (L whole, f the fraction beyond) and the setpoints, velocity
+    setpoints and reference accelerations (each (L or L + 1, 3)) logged since it was valid;
+    rows None: taken as fresh."""
+
+    lag: int
+    frac: float
+    rows: tuple[Array, ...] | None
+
+
+_FRESH = _Since(0, 0.0, None)
 
 
 class Tracker:
@@ -269,7 +284,7 @@ class Tracker:
         samples paired with the wrong setpoints)."""
         self._ages.append(age_s)
         # to a millionth of a step: 0.15 s / 0.05 s is 2.9999999999999996, three whole steps
-        steps = round(min(float(np.median(self._ages)) / self.dt, float(MAX_LAG_STEPS)), 6)
+        steps = round(min(statistics.median(self._ages) / self.dt, float(MAX_LAG_STEPS)), 6)
         lag = math.floor(steps)
         return lag, steps - lag
 
@@ -298,28 +313,36 @@ class Tracker:
                 return value
         return NAN3
 
-    def _inputs(self, sp: Array, sp_v: Array,
-                ref_a: Array) -> tuple[int, float, tuple[Array, Array, Array]]:
-        """The setpoints that drive the observed state on from its valid time, one per step
-        (L + n, 3 each), given the n to send from now on; with L and f, the state's age in steps
-        (whole, and the fraction beyond) they were formed for.
-
-        The state observed at step k was valid at t(k) - (L + f) dt; the setpoint sent at step j
-        holds from t(j) to t(j + 1), so each step from the valid time spans the last f of one
-        setpoint and the first 1 - f of the next: its input is their time-weighted mean. Before
-        the flight has sent as many as that needs, the state is taken as fresh."""
+    def _sent_since(self) -> _Since:
+        """The setpoints logged since the observed state was valid (once per command): the
+        state observed at step k was valid at t(k) - (L + f) dt, and the setpoint sent at step
+        j holds from t(j) to t(j + 1), so the steps from its valid time span the L setpoints
+        sent since and, with a fraction f, the one before. Before the flight has sent as many,
+        the state is taken as fresh."""
         lag, frac = self._lag, self._frac
         first = self._k - lag - (frac > 0.0)
         if first == self._k:
-            return 0, 0.0, (sp, sp_v, ref_a)
+            return _FRESH
         rows = [e for e in self._log if e[0] >= first]
         if len(rows) < self._k - first:  # the flight is younger than the state's age
-            return 0, 0.0, (sp, sp_v, ref_a)
-        seq = [np.vstack([np.array([e[i] for e in rows]), now])
-               for i, now in ((1, sp), (2, sp_v), (3, ref_a))]
+            return _FRESH
+        return _Since(lag, frac, tuple(np.array([e[i] for e in rows]) for i in (1, 2, 3)))
+
+    @staticmethod
+    def _inputs(since: _Since, sp: Array, sp_v: Array,
+                ref_a: Array) -> tuple[Array, Array, Array]:
+        """The inputs that drive the observed state on from its valid time, one per step
+        (L + n, 3 each), given the n setpoints to send from now on: each step spans the last f
+        of one setpoint and the first 1 - f of the next, so its input is their time-weighted
+        mean."""
+        if since.rows is None:
+            return sp, sp_v, ref_a
+        frac = since.frac
+        seq = [np.vstack([old, now]) for old, now in zip(since.rows, (sp, sp_v, ref_a),
+                                                          strict=True)]
         if frac > 0.0:
             seq = [frac * x[:-1] + (1.0 - frac) * x[1:] for x in seq]
-        return lag, frac, (seq[0], seq[1], seq[2])
+        return seq[0], seq[1], seq[2]
 
     def _record(self, p: Array, v: Array) -> None:
         s = self._sent
@@ -362,6 +385,7 @@ class Tracker:
         prev_sp = self._sent.sp if self._sent is not None else pd_
         prev_sp_v = self._sent.sp_v if self._sent is not None else vd_
         now = Now(self._p, self._v, self._a, prev_sp, prev_sp_v)
+        since = self._sent_since()
         c = np.zeros(3)
         if not self._state_ok or law == "none":
             pass
@@ -380,7 +404,7 @@ class Tracker:
         elif law == "lookahead":
             c = pid(self._d, self._d_prev, self._integral, self.method.gains)
             if self.predictor is not None:  # from K samples on, the look-ahead takes over from c(k)
-                c, prediction, fallback = self._lookahead(now, t_next, c)
+                c, prediction, fallback = self._lookahead(now, t_next, c, since)
         c = self._limit(c * self._mask)
         r = pd_ + c
         if self.method.velocity == "feedforward" or self._last_r is None or not self.correcting:
@@ -390,7 +414,7 @@ class Tracker:
         r_v = clamp_norm(r_v, lim.speed_max_m_s)
         validation = NAN3
         self._model_broke = fallback
-        *_, driving = self._inputs(r[None], r_v[None], ad_[None])
+        driving = self._inputs(since, r[None], r_v[None], ad_[None])
         if self.predictor is not None and self._state_ok and law != "none":
             validation = self._predict(now, *driving)
             if not np.isfinite(validation).all():
@@ -436,7 +460,8 @@ class Tracker:
         limit = self.cfg.limits.prediction_jump_max_m
         return bool(drift.max() > limit or drift @ drift > limit * limit)
 
-    def _lookahead(self, now: Now, t_next: float, rule: Array) -> tuple[Array, Array, bool]:
+    def _lookahead(self, now: Now, t_next: float, rule: Array,
+                   since: _Since) -> tuple[Array, Array, bool]:
         """The next correction from the model's forecast over the horizon, the correction held;
         with a lag, the forecast starts at the observed state and replays the pending setpoints."""
         la = self.method.lookahead
@@ -444,7 +469,8 @@ class Tracker:
         assert self.predictor is not None
         ahead = self.dt * np.arange(la.horizon)
         p_d, v_d, a_d = self.trajectory.sample(t_next + ahead)
-        lag, frac, inputs = self._inputs(p_d + self._c, v_d, a_d)
+        lag, frac = since.lag, since.frac
+        inputs = self._inputs(since, p_d + self._c, v_d, a_d)
         replay = isinstance(self.predictor, ModelPredictor) and len(self._replay) == la.horizon
         with np.errstate(all="ignore"):
             if not replay:
