@@ -409,6 +409,68 @@ def test_forecasts_start_at_the_states_exact_valid_time(age_steps: float) -> Non
         assert naive_miss > 1e-5
 
 
+def test_a_telemetry_stall_is_neither_learned_from_nor_corrected_by() -> None:
+    """A stalled link hands the same state again, older each step (a loaded CI machine held
+    telemetry 0.3 s during the first K samples, and best flew 3.1 cm on a line it flies at
+    0.6-0.9). Paired with the setpoints of their grid times, such states made wrong samples:
+    no sample now has a stale state as its start or its end, no validation is made from one,
+    and the correction is held through the stall (before this, 7 stale samples were learned)."""
+    method = load_tracker_config().method("best")
+    tr = Tracker(LINE, method, load_tracker_config(),
+                 model=load_model(params_dir() / "models" / "broad-state-pd"))
+    p, v = np.array([0.0, 0.0, -1.0]), np.array([1.0, 0.0, 0.0])
+    stall = range(10, 16)  # states 10-15 are state 9 again, 50 ms older each step
+    held = (p, v, 0.0)
+    cs, validations = [], []
+    for k in range(40):
+        if k in stall:
+            hp, hv, valid_s = held
+            tr.observe(k * DT, hp, hv, age_s=k * DT - valid_s)
+        else:
+            held = (p.copy(), v.copy(), k * DT)
+            tr.observe(k * DT, p, v, age_s=0.0)
+        cmd = tr.command()
+        cs.append(cmd.c)
+        validations.append(cmd.validation)
+        v = cmd.r_v.copy()
+        p = p + DT * v  # the vehicle flies its velocity setpoint
+    assert tr.history is not None
+    steps = set(tr.history.arrays()[2].tolist())
+    # sample j pairs state j with state j + 1. State 10, one step old, is moved onto the grid
+    # along its velocity (OFF_GRID_STEPS); 11-15 are off it: 10 -> 11 ends stale, 11-15
+    # start stale, and 16's acceleration would come from a stale velocity
+    assert not steps & set(range(10, 17)), sorted(steps)
+    assert set(range(1, 10)) <= steps
+    assert set(range(17, 39)) <= steps
+    for k in stall[1:]:
+        assert np.allclose(cs[k], cs[10], rtol=0.0, atol=1e-12)  # held (to _limit's rounding)
+        assert np.isnan(validations[k]).all()
+    assert not np.isnan(validations[20]).all()
+
+
+def test_a_state_off_the_age_grid_by_jitter_is_moved_onto_it() -> None:
+    """Telemetry sampled when it arrives: ages jitter 0-20 ms about their median. A state
+    20 ms older than the grid is 2 cm behind at 1 m/s; moved along its velocity onto the
+    grid, each validation prediction (a vehicle flying its velocity setpoint on a straight
+    line) lands where the vehicle is at the next grid time."""
+    t = Tracker(LINE, load_tracker_config().method("best"), cfg(), predictor=Kinematic())
+    rng = np.random.default_rng(3)
+    ages = rng.uniform(0.0, 0.02, 60)
+    truth = []  # the grid age (median of the last 20) each step, as the Tracker takes it
+    misses = []
+    for k in range(60):
+        p = np.array([k * DT - ages[k], 0.0, -1.0])  # p_d(t) = [t, 0, -1], flown exactly
+        t.observe(k * DT, p, [1.0, 0.0, 0.0], age_s=float(ages[k]))
+        cmd = t.command()
+        grid = float(np.median(ages[max(0, k - 19):k + 1]))
+        truth.append(grid)
+        misses.append(abs(cmd.validation[0] - ((k + 1) * DT - grid)))
+    # to the correction's own change of the velocity setpoint (under 0.1 mm); the states as
+    # received, unmoved, missed by up to the jitter's 20 ms at 1 m/s (checked below)
+    assert max(misses[1:]) < 1e-4
+    assert (np.abs(ages - np.array(truth)) > 0.008).sum() > 5  # the ages do jitter about it
+
+
 def _filtered(p: np.ndarray, v: np.ndarray, tau_s: float = 0.5) -> np.ndarray:
     """The velocities (n, 3) a Tracker with the velocity filter uses for states p, v (n, 3)."""
     method = Method(law="observed", velocity_filter_s=tau_s)

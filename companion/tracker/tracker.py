@@ -37,6 +37,9 @@ NAN3 = np.full(3, np.nan)
 MAX_GAP_STEPS = 5  # the velocity filter starts again after a gap in the states this long
 MAX_LAG_STEPS = 10  # a state older than this many steps is used as if it were that old
 AGE_WINDOW_STEPS = 20  # the age is the median of the last this many (1 s at 20 Hz)
+# a state whose own age is further than this from the median is off the grid: a telemetry stall
+# (the same state again, older each step) or a burst after it; nearer, it is moved onto the grid
+OFF_GRID_STEPS = 1.0
 
 
 class Phase(StrEnum):
@@ -163,6 +166,7 @@ class Tracker:
         self._bias_n = 0  # measurements in its running mean (counted up to bias_window_steps)
         self._age = 0.0  # s, how old the last observed state was when it arrived
         self._ages: deque[float] = deque(maxlen=AGE_WINDOW_STEPS)  # the last ages, s
+        self._off_grid = False  # the state just observed is too far off the age grid to use
         # the velocity filter (`velocity_filter_s`): the last state as received and its valid
         # time, and the low-passed inconsistency between the positions and the velocities
         self._raw: tuple[float, Array, Array] | None = None
@@ -200,8 +204,10 @@ class Tracker:
         """The state at step k (position m, velocity m/s, NED), valid age_s seconds before t
         (the estimate's output delay and the link's). True when a relearn is due."""
         self._age = max(0.0, float(age_s)) if math.isfinite(age_s) else 0.0
+        skew = 0.0  # s, how much older this state is than the grid the Tracker takes states on
         if self.method.latency == "compensate":
-            self._lag, self._frac = self._lag_of(self._age)
+            self._lag, self._frac, skew = self._lag_of(self._age)
+        self._off_grid = abs(skew) > OFF_GRID_STEPS * self.dt
         p, v = np.asarray(p, dtype=float).copy(), np.asarray(v, dtype=float).copy()
         self._t = float(t)
         self._state_ok = bool(np.isfinite(p).all() and np.isfinite(v).all())
@@ -214,22 +220,13 @@ class Tracker:
             return False
         if self.method.velocity_filter_s is not None:
             v = self._filtered_velocity(self._t - self._age, p, v, self.method.velocity_filter_s)
+        p = self._onto_grid(p, v, skew)
         self._a_ok = self._v_prev is not None  # a(k) needs v(k-1)
         a = (v - self._v_prev) / self.dt if self._v_prev is not None else np.zeros(3)
         if self._sent is not None:
-            self._record(p, v)
-            if self._measures_bias:  # the other methods keep no replay
-                if self._sent.has_accel:
-                    self._replay.append((self._sent, p))
-                else:
-                    self._replay.clear()
-            monitor = self.method.monitor
-            if monitor is not None and self._model_broke:
-                self._valid = False  # a NaN or absurd prediction is a wrong one: relearn
-            elif monitor is not None and not np.isnan(validation := self._validation_of(p)).any():
-                miss = np.abs(validation - p)  # max first: a wild model's square overflows
-                self._valid = self._judge(miss, monitor)
-        self._p, self._v, self._a, self._v_prev = p, v, a, v
+            self._learn_and_judge(p, v)
+        self._p, self._v, self._a = p, v, a
+        self._v_prev = None if self._off_grid else v  # a(k + 1) from a stale v is no rate
         # searched within metres of arc of the vehicle's progress and of the clock's, not
         # over the whole path: a lagging vehicle stays matched to its own pass on a path that
         # loops back, the search passes a hold (no length, some duration) at once, and a
@@ -240,7 +237,7 @@ class Tracker:
                                             s_clock=traj.arc_length(self._t))
         self._progress = float(progress)
         self._d_prev, self._d = self._d, nearest - p
-        if self.correcting:
+        if self.correcting and not self._off_grid:  # a stale d, summed again, is no news
             self._integrate(self._d)
         n = len(self.history) if self.history is not None else 0
         if self.meta_model is not None and not self.adapted and self.history is not None \
@@ -256,6 +253,37 @@ class Tracker:
             self._due = True
         return self._due
 
+    def _onto_grid(self, p: Array, v: Array, skew_s: float) -> Array:
+        """The state on the grid of valid times the one-step model pairs with the setpoints."""
+        if self._off_grid:
+            # a stale state (a stalled link repeats the last one, older every step) paired with
+            # the setpoints of its grid time is a wrong sample and a wrong start for the
+            # forecast: it is not learned from or judged, and the correction is held (command)
+            self._sent = None
+            self._replay.clear()
+            return p
+        if skew_s == 0.0:
+            return p
+        # sampling jitter: at 1 m/s a state 20 ms older than the grid is 2 cm behind the state
+        # the one-step model pairs with the setpoints; it is moved along its velocity
+        return np.asarray(p + v * skew_s)
+
+    def _learn_and_judge(self, p: Array, v: Array) -> None:
+        """The sample the last command's state and this one make; the monitor's s(k)."""
+        assert self._sent is not None
+        self._record(p, v)
+        if self._measures_bias:  # the other methods keep no replay
+            if self._sent.has_accel:
+                self._replay.append((self._sent, p))
+            else:
+                self._replay.clear()
+        monitor = self.method.monitor
+        if monitor is not None and self._model_broke:
+            self._valid = False  # a NaN or absurd prediction is a wrong one: relearn
+        elif monitor is not None and not np.isnan(validation := self._validation_of(p)).any():
+            miss = np.abs(validation - p)  # max first: a wild model's square overflows
+            self._valid = self._judge(miss, monitor)
+
     def _filtered_velocity(self, valid_s: float, p: Array, v: Array, tau_s: float) -> Array:
         """The received velocity plus the low-passed (time constant tau_s) difference between
         the positions' rate and the velocities': a complementary filter. An estimator that
@@ -265,8 +293,11 @@ class Tracker:
         positions' noise is kept out at high frequency by the velocities. On F1* PD under
         `vision` best's forecasts from the received velocity flew 1.93 cm, from the true one
         1.75, from this one 1.83 (docs/results/estimates.md)."""
-        raw, self._raw = self._raw, (valid_s, p, v)
-        if raw is None or not 0.0 < valid_s - raw[0] <= MAX_GAP_STEPS * self.dt:
+        raw = self._raw
+        if raw is not None and valid_s <= raw[0]:  # the same state again (a stall), or older
+            return np.asarray(v + self._v_fix)
+        self._raw = (valid_s, p, v)
+        if raw is None or valid_s - raw[0] > MAX_GAP_STEPS * self.dt:
             self._v_fix = np.zeros(3)  # the first state, a repeated one, or after a gap
             return v
         span = valid_s - raw[0]
@@ -274,19 +305,21 @@ class Tracker:
         self._v_fix = self._v_fix + (1.0 - math.exp(-span / tau_s)) * (mismatch - self._v_fix)
         return np.asarray(v + self._v_fix)
 
-    def _lag_of(self, age_s: float) -> tuple[int, float]:
+    def _lag_of(self, age_s: float) -> tuple[int, float, float]:
         """Steps the state is old (whole, and the fraction beyond), from the median age of about
-        the last second. In flight the age jitters with the telemetry's sampling and the link;
-        the one-step model needs states a step apart, so they are taken to be valid on a grid
-        one step apart, at the typical age. A constant delay (the estimator's, the evaluator's)
+        the last second, and how much older (s) this state is than that median. In flight the
+        age jitters with the telemetry's sampling and the link; the one-step model needs states
+        a step apart, so they are taken to be valid on a grid one step apart, at the typical
+        age. A constant delay (the estimator's, the evaluator's)
         gives its exact age from the first samples on; the median ignores a first sample of a
         delayed stream that came fresh (a mean held on to it, and the model adapted on K
         samples paired with the wrong setpoints)."""
         self._ages.append(age_s)
+        grid_s = statistics.median(self._ages)
         # to a millionth of a step: 0.15 s / 0.05 s is 2.9999999999999996, three whole steps
-        steps = round(min(statistics.median(self._ages) / self.dt, float(MAX_LAG_STEPS)), 6)
+        steps = round(min(grid_s / self.dt, float(MAX_LAG_STEPS)), 6)
         lag = math.floor(steps)
-        return lag, steps - lag
+        return lag, steps - lag, age_s - grid_s
 
     def _judge(self, miss: Array, monitor: Monitor) -> bool:
         """s(k): is the last validation prediction's miss (per axis, m) within the monitor's
@@ -402,9 +435,7 @@ class Tracker:
                 d_pred = (nearest - prediction) * self._mask
                 c = pid(d_pred, self._d, self._integral + d_pred, self.method.gains)
         elif law == "lookahead":
-            c = pid(self._d, self._d_prev, self._integral, self.method.gains)
-            if self.predictor is not None:  # from K samples on, the look-ahead takes over from c(k)
-                c, prediction, fallback = self._lookahead(now, t_next, c, since)
+            c, prediction, fallback = self._lookahead_or_held(now, t_next, since)
         c = self._limit(c * self._mask)
         r = pd_ + c
         if self.method.velocity == "feedforward" or self._last_r is None or not self.correcting:
@@ -415,7 +446,7 @@ class Tracker:
         validation = NAN3
         self._model_broke = fallback
         driving = self._inputs(since, r[None], r_v[None], ad_[None])
-        if self.predictor is not None and self._state_ok and law != "none":
+        if self.predictor is not None and self._state_ok and not self._off_grid and law != "none":
             validation = self._predict(now, *driving)
             if not np.isfinite(validation).all():
                 validation = NAN3
@@ -426,7 +457,7 @@ class Tracker:
         self._log.append((self._k, r, r_v, ad_))
         self._last_r = r
         self._c = c
-        if self._state_ok:  # what drives the observed state to the next one
+        if self._state_ok and not self._off_grid:  # what drives the observed state to the next
             sp, sp_v, sp_a = (x[0] for x in driving)
             self._sent = _Sent(self._p, self._v, self._a, sp, sp_v, prev_sp, prev_sp_v, sp_a,
                                has_accel=self._a_ok)
@@ -459,6 +490,16 @@ class Tracker:
         drift = np.abs(prediction - self._p - self._v * self.dt * steps)
         limit = self.cfg.limits.prediction_jump_max_m
         return bool(drift.max() > limit or drift @ drift > limit * limit)
+
+    def _lookahead_or_held(self, now: Now, t_next: float,
+                           since: _Since) -> tuple[Array, Array, bool]:
+        """The look-ahead law's correction, its forecast's first step and the guard's verdict."""
+        if self._off_grid:
+            return self._c, NAN3, False  # a stale state: nothing new to correct by
+        c = pid(self._d, self._d_prev, self._integral, self.method.gains)
+        if self.predictor is None:  # from K samples on, the look-ahead takes over from c(k)
+            return c, NAN3, False
+        return self._lookahead(now, t_next, c, since)
 
     def _lookahead(self, now: Now, t_next: float, rule: Array,
                    since: _Since) -> tuple[Array, Array, bool]:
