@@ -23,6 +23,8 @@ from sitl.mavlink.modes import FlightMode
 from tests.support import SitlProcess, sitl_process
 from tests.test_flight_supervisor import SLALOM, sitl_mode
 
+pytestmark = pytest.mark.mavlink
+
 INSTANCE = 49
 # Real time: at 2x the SITL's 1 s offboard timeout (simulated) is 0.5 s of wall time, and in CI a
 # flight through the relay (a thread of this process, sharing its GIL with the companion) once
