@@ -220,7 +220,16 @@ class Tracker:
             return False
         if self.method.velocity_filter_s is not None:
             v = self._filtered_velocity(self._t - self._age, p, v, self.method.velocity_filter_s)
-        p = self._onto_grid(p, v, skew)
+        if self._off_grid:
+            # a stale state (a stalled link repeats the last one, older every step) paired with
+            # the setpoints of its grid time is a wrong sample and a wrong start for the
+            # forecast: it is not learned from or judged, and the correction is held (command)
+            self._sent = None
+            self._replay.clear()
+        elif skew != 0.0:
+            # sampling jitter: at 1 m/s a state 20 ms older than the grid is 2 cm behind the
+            # state the one-step model pairs with the setpoints; it is moved along its velocity
+            p = p + v * skew
         self._a_ok = self._v_prev is not None  # a(k) needs v(k-1)
         a = (v - self._v_prev) / self.dt if self._v_prev is not None else np.zeros(3)
         if self._sent is not None:
@@ -253,21 +262,6 @@ class Tracker:
             self._due = True
         return self._due
 
-    def _onto_grid(self, p: Array, v: Array, skew_s: float) -> Array:
-        """The state on the grid of valid times the one-step model pairs with the setpoints."""
-        if self._off_grid:
-            # a stale state (a stalled link repeats the last one, older every step) paired with
-            # the setpoints of its grid time is a wrong sample and a wrong start for the
-            # forecast: it is not learned from or judged, and the correction is held (command)
-            self._sent = None
-            self._replay.clear()
-            return p
-        if skew_s == 0.0:
-            return p
-        # sampling jitter: at 1 m/s a state 20 ms older than the grid is 2 cm behind the state
-        # the one-step model pairs with the setpoints; it is moved along its velocity
-        return np.asarray(p + v * skew_s)
-
     def _learn_and_judge(self, p: Array, v: Array) -> None:
         """The sample the last command's state and this one make; the monitor's s(k)."""
         assert self._sent is not None
@@ -298,7 +292,7 @@ class Tracker:
             return np.asarray(v + self._v_fix)
         self._raw = (valid_s, p, v)
         if raw is None or valid_s - raw[0] > MAX_GAP_STEPS * self.dt:
-            self._v_fix = np.zeros(3)  # the first state, a repeated one, or after a gap
+            self._v_fix = np.zeros(3)  # the first state, or after a gap
             return v
         span = valid_s - raw[0]
         mismatch = (p - raw[1]) / span - 0.5 * (v + raw[2])
@@ -310,10 +304,10 @@ class Tracker:
         the last second, and how much older (s) this state is than that median. In flight the
         age jitters with the telemetry's sampling and the link; the one-step model needs states
         a step apart, so they are taken to be valid on a grid one step apart, at the typical
-        age. A constant delay (the estimator's, the evaluator's)
-        gives its exact age from the first samples on; the median ignores a first sample of a
-        delayed stream that came fresh (a mean held on to it, and the model adapted on K
-        samples paired with the wrong setpoints)."""
+        age. A constant delay (the estimator's, the evaluator's) gives its exact age from the
+        first samples on; the median ignores a first sample of a delayed stream that came fresh
+        (a mean held on to it, and the model adapted on K samples paired with the wrong
+        setpoints)."""
         self._ages.append(age_s)
         grid_s = statistics.median(self._ages)
         # to a millionth of a step: 0.15 s / 0.05 s is 2.9999999999999996, three whole steps
