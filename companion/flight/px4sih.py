@@ -75,7 +75,8 @@ class Px4Sih:
         return self.home / f"instance_{self.instance}" / "log"
 
     def _run(self, *args: str) -> None:
-        env = {**os.environ, "PX4_SIH_HOME": str(self.home)}
+        # absolute: the script runs PX4 from its own folder, where a relative home is not found
+        env = {**os.environ, "PX4_SIH_HOME": str(self.home.resolve())}
         done = subprocess.run([str(self.script), *args, "-i", str(self.instance)], env=env,
                               capture_output=True, text=True, timeout=120, check=False)
         if done.returncode != 0:
