@@ -61,6 +61,11 @@ class Lookahead(_Strict):
     bias: Literal["none", "measured"] = "none"
     bias_window_steps: int = Field(default=20, ge=1, le=10_000)  # its running mean's span, applied
                                                                 # once that many are measured
+    # the forecast's error against the path: `time`, the desired point at each forecast time
+    # (the vehicle is held to the clock); `path`, the path's closest point to each forecast
+    # position (only the distance from the path counts, as the deviation is scored: a vehicle
+    # whose FC lags may trail the clock along the path instead of being pushed to catch it up)
+    error: Literal["time", "path"] = "time"
 
 
 Law = Literal["none", "observed", "paper", "lookahead"]

@@ -107,6 +107,11 @@ class Trajectory:
         ts, _, arc = self._table
         return float(np.interp(t, ts, arc))
 
+    def arc_lengths(self, t: npt.ArrayLike) -> Array:
+        """arc_length at each of the times t (s), m."""
+        ts, _, arc = self._table
+        return np.interp(np.asarray(t, dtype=np.float64), ts, arc)
+
     def closest(self, q: npt.ArrayLike, s_hint: npt.ArrayLike | None = None,
                 window_m: float | None = None, s_clock: npt.ArrayLike | None = None,
                 ) -> tuple[Array, Array, Array]:

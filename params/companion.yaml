@@ -44,5 +44,6 @@ methods:
       bias: measured           # the forecast corrected by the model's own bias, measured by
                                # replaying the last horizon (docs/tracker.md)
     profiles:                  # the cascade answers slower (0.8 s), and on it the non-learned rule
-      px4: {lookahead: {horizon: 16, step_gain: 0.4, before_k: rule, bias: none}}   # did better before K;
-                               # the measured bias lost on the tuning set here (docs/tracker.md)
+      px4: {lookahead: {horizon: 16, step_gain: 0.4, before_k: rule, bias: none, error: path}}   # did better before K;
+                               # the measured bias lost on the tuning set here; the error from the
+                               # path, not the clock: a slow cascade may trail it (docs/tracker.md)

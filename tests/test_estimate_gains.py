@@ -35,15 +35,19 @@ def test_fly_flies_the_gains_tuned_under_its_estimate() -> None:
     # the shipped table has best tuned under vision on px4 (RTK-grade PX4 flies it), and
     # nothing under gnss: there the truth's gains fly
     assert tuned_key(table, "px4", "best", "vision") == "best@vision"
-    assert table["px4"]["best@vision"] != table["px4"]["best"]
     assert tuned_key(table, "px4", "best", "gnss") == "best"
+    # somewhere the tuned gains differ by estimate, or this test could not tell them apart
+    assert any(table[fc][f"{v}@vision"] != table[fc][v] for fc in ("pd", "px4")
+               for v in ("best", "no_predictor"))
     mission = load_mission(ROOT / "missions" / "paper-slalom.yaml")
-    for estimate in ("ideal", "mocap", "vision", "gnss"):
-        for method, variant in (("best", "best"), ("rule", "no_predictor")):
-            tracker, _ = prepare(FlightConfig(url="udpin://0.0.0.0:14540", mission=mission,
-                                              method=method, estimate=estimate))
-            key = tuned_key(table, "px4", variant, estimate)
-            assert tracker.method.gains == table["px4"][key], (method, estimate)
+    for fc in ("pd", "px4"):
+        for estimate in ("ideal", "mocap", "vision", "gnss"):
+            for method, variant in (("best", "best"), ("rule", "no_predictor")):
+                tracker, _ = prepare(FlightConfig(url="udpin://0.0.0.0:14540", mission=mission,
+                                                  method=method, estimate=estimate,
+                                                  fc_profile=fc))
+                key = tuned_key(table, fc, variant, estimate)
+                assert tracker.method.gains == table[fc][key], (fc, method, estimate)
 
 
 def test_px4_compare_tells_the_companion_what_each_autopilot_estimates(tmp_path: Path) -> None:

@@ -6,13 +6,14 @@ import math
 import time
 from concurrent.futures import Future, ThreadPoolExecutor
 from dataclasses import dataclass
+from typing import Literal
 
 import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from companion.config import Gains, Method, Monitor, TrackerConfig, load_tracker_config
+from companion.config import Gains, Lookahead, Method, Monitor, TrackerConfig, load_tracker_config
 from companion.learning.features import StepInputs
 from companion.learning.model import Model, load_model
 from companion.tracker import (
@@ -580,3 +581,23 @@ def test_before_k_adapt_flies_the_model_adapted_on_the_samples_so_far() -> None:
     x, y, _ = tracker.history.first(k_support)
     assert np.allclose(tracker.predictor.model.predict(x),
                        model.adapt(x, y).predict(x))  # the first K, not every sample since
+
+
+@pytest.mark.parametrize("error", ["time", "path"])
+def test_the_lookahead_holds_the_vehicle_to_the_clock_or_only_to_the_path(
+        error: Literal["time", "path"]) -> None:
+    """A vehicle forecast to land 0.3 m behind its setpoint along the line and 0.1 m east of
+    it: measured against the clock (`time`) the look-ahead pushes the reference ahead and
+    west; against the path (`path`, the forecast's closest points) lagging along the line is no
+    deviation, so only the sideways error is corrected."""
+    method = Method(law="lookahead", gains=Gains(kp=1.0, ki=0.0, kd=0.0), velocity="feedforward",
+                    lookahead=Lookahead(horizon=8, step_gain=0.4, error=error))
+    tr = Tracker(LINE, method, cfg(), predictor=Offset(np.array([-0.3, 0.1, 0.0])))
+    for k in range(120):
+        tr.observe(2.0 + k * DT, [2.0 + k * DT, 0.0, -1.0], [1.0, 0.0, 0.0])  # on the path: d = 0
+        cmd = tr.command()
+    assert cmd.c[1] == pytest.approx(-0.1, abs=1e-3)  # the forecast driven onto the line
+    if error == "time":
+        assert cmd.c[0] == pytest.approx(0.3, abs=1e-3)  # and onto the clock
+    else:
+        assert abs(cmd.c[0]) < 1e-6  # along the line: left where it was
