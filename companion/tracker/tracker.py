@@ -514,16 +514,18 @@ class Tracker:
                 expected = self._forecast_and_replay(now, inputs)[lag:]
         if not np.isfinite(expected).all() or self._absurd(expected[0], lag + 1):
             return rule, expected[0], True  # the guard: the non-learned rule flies this step
+        # the forecast lies on the observed state's time grid, a fraction of a step before the
+        # setpoints' grid: it is compared with the path at its own times
+        t_fore = t_next - frac * self.dt + ahead
         if la.error == "path":  # searched about the vehicle's progress and each forecast time's
             traj = self.trajectory
             _, target, _ = traj.closest(expected, s_hint=np.full(len(expected), self._hint()),
                                         window_m=self.cfg.closest_window_m,
-                                        s_clock=traj.arc_lengths(t_next + ahead))
+                                        s_clock=traj.arc_lengths(t_fore))
         elif frac == 0.0:
             target = p_d
-        else:  # the forecast lies on the observed state's time grid, a fraction of a step before
-            # the setpoints' grid: it is compared with the path at its own times
-            target = self.trajectory.sample(t_next - frac * self.dt + ahead)[0]
+        else:
+            target = self.trajectory.sample(t_fore)[0]
         c = lookahead_step(self._c, target, expected, self._d, self._mask, la.step_gain,
                            self.method.gains.ki, self._applied_bias())
         return c, expected[0], False
