@@ -517,9 +517,9 @@ class Tracker:
         # the forecast lies on the observed state's time grid, a fraction of a step before the
         # setpoints' grid: it is compared with the path at its own times
         t_fore = t_next - frac * self.dt + ahead
-        if la.error == "path":  # searched about the vehicle's progress and each forecast time's
-            traj = self.trajectory
-            _, target, _ = traj.closest(expected, s_hint=np.full(len(expected), self._hint()),
+        if la.error == "path":  # searched from the vehicle's progress to each forecast time's
+            traj = self.trajectory  # point on the path, as d(k) is
+            _, target, _ = traj.closest(expected, s_hint=self._hint(),
                                         window_m=self.cfg.closest_window_m,
                                         s_clock=traj.arc_lengths(t_fore))
         elif frac == 0.0:
