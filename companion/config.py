@@ -66,6 +66,19 @@ class Lookahead(_Strict):
     # position (only the distance from the path counts, as the deviation is scored: a vehicle
     # whose FC lags may trail the clock along the path instead of being pushed to catch it up)
     error: Literal["time", "path"] = "time"
+    # the forecast error the correction integrates, averaged over `answered`, the second half
+    # of the horizon (the vehicle has answered the setpoint by then), or the whole `horizon`
+    # (its early steps answer the correction less: a lower gain at high frequency, where the
+    # px4 profile's correction chattered at about 2 Hz, docs/tracker.md)
+    averaged: Literal["answered", "horizon"] = "answered"
+    # the product guard. `rule`: the non-learned rule flies while the adapted model forecasts
+    # worse than the rule's own assumption about the vehicle (it follows a shift of its setpoint
+    # at once, offset by a steady error: what a PID on the observed deviation corrects for). Both
+    # forecasts are replayed over the last `horizon` steps from the state observed that long ago
+    # through the setpoints actually sent, and their mean square misses of the states observed
+    # since are averaged over `guard_window_steps` (docs/tracker.md)
+    guard: Literal["none", "rule"] = "none"
+    guard_window_steps: int = Field(default=40, ge=1, le=10_000)
 
 
 Law = Literal["none", "observed", "paper", "lookahead"]

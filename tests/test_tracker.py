@@ -601,3 +601,56 @@ def test_the_lookahead_holds_the_vehicle_to_the_clock_or_only_to_the_path(
         assert cmd.c[0] == pytest.approx(0.3, abs=1e-3)  # and onto the clock
     else:
         assert abs(cmd.c[0]) < 1e-6  # along the line: left where it was
+
+
+@pytest.mark.parametrize("guard", ["none", "rule"])
+def test_the_product_guard_flies_the_rule_where_the_model_forecasts_worse(
+        guard: Literal["none", "rule"]) -> None:
+    """A vehicle that flies its velocity setpoint exactly, starting 5 cm west of the line: it
+    follows every shift of its setpoint at once, exactly what the non-learned rule assumes, and
+    not the quadrotor the shipped model forecasts (its forecasts missed by about 11 cm). With
+    `guard: rule`, once a window of replays has shown the model's misses to be the larger, the
+    rule flies: every later command is marked and its correction is the rule's own (a PID on
+    the observed deviation). Without the guard the look-ahead keeps flying."""
+    base = load_tracker_config().method("best")
+    assert base.lookahead is not None
+    la = base.lookahead.model_copy(update={"guard": guard, "guard_window_steps": 20})
+    method = base.model_copy(update={"lookahead": la, "latency": "ignore",
+                                     "velocity_filter_s": None})
+    # the shipped limits but the correction's rate: the rule's kd on a vehicle without lag
+    # swings c by more than it allows, so its output would not be the rule's own
+    limits = load_tracker_config().limits
+    tr = Tracker(LINE, method, cfg(correction_max_m=limits.correction_max_m,
+                                   integral_max_m=limits.integral_max_m,
+                                   speed_max_m_s=limits.speed_max_m_s,
+                                   prediction_jump_max_m=limits.prediction_jump_max_m),
+                 model=load_model(params_dir() / "models" / "broad-state-pd"))
+    p, v = np.array([0.0, -0.05, -1.0]), np.array([1.0, 0.0, 0.0])
+    ruled, fell_back, rule_c, cs = [], [], [], []
+    d_prev, integral = np.zeros(3), np.zeros(3)
+    for k in range(160):
+        tr.observe(k * DT, p, v)
+        cmd = tr.command()
+        integral = clamp_norm(integral + cmd.d, limits.integral_max_m / method.gains.ki)
+        ruled.append(cmd.ruled)
+        fell_back.append(cmd.fallback)
+        rule_c.append(pid(cmd.d, d_prev, integral, method.gains))
+        cs.append(cmd.c)
+        d_prev = cmd.d
+        v = cmd.r_v.copy()
+        p = p + DT * v
+    if guard == "none":
+        assert not any(ruled)
+        assert tr.rule_steps == 0
+        assert not np.allclose(cs[-1], rule_c[-1], atol=1e-3)
+        return
+    # K samples (20 steps), then a full window of replays, before any verdict; from then on
+    # the rule flies every step, by the product guard's verdict or, where the model's forecast
+    # of the rule's swinging setpoints is absurd, by the NaN and absurdity guard's
+    assert not any(ruled[:39]), "".join(str(int(x)) for x in ruled)
+    assert ruled[40]
+    assert all(r or f for r, f in zip(ruled[40:], fell_back[40:], strict=True))
+    assert sum(ruled) > 80
+    assert tr.rule_steps == sum(ruled)
+    for k in range(40, 160):
+        assert np.allclose(cs[k], rule_c[k], atol=1e-9), k

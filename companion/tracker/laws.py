@@ -32,7 +32,8 @@ def clamp_norm(v: Array, limit: float) -> Array:
 
 
 def lookahead_step(c_prev: Array, p_d: Array, expected: Array, d: Array, mask: Array,
-                   step_gain: float, ki: float, bias: Array | None = None) -> Array:
+                   step_gain: float, ki: float, bias: Array | None = None,
+                   first: int | None = None) -> Array:
     """c(k+1) = c(k) + gain e~ + ki d(k): an integrator on the predicted future error.
 
     e~ is the time-indexed error p_d - p~ predicted through the adapted model with the
@@ -42,9 +43,9 @@ def lookahead_step(c_prev: Array, p_d: Array, expected: Array, d: Array, mask: A
     inverse: inverting a short-horizon rollout (a Gauss-Newton look-ahead) amplified the
     model's errors into oscillation here (docs/tracker.md). `bias`: how far the vehicle has
     been landing from the model's forecasts over the same part of the horizon (m), added to
-    them.
+    them. `first`: the forecast step the average starts at instead (0: the whole horizon).
     """
-    half = len(p_d) // 2
+    half = len(p_d) // 2 if first is None else first
     e = (p_d[half:] - expected[half:]).mean(axis=0)
     if bias is not None:
         e = e - bias

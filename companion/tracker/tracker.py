@@ -40,6 +40,10 @@ AGE_WINDOW_STEPS = 20  # the age is the median of the last this many (1 s at 20 
 # a state whose own age is further than this from the median is off the grid: a telemetry stall
 # (the same state again, older each step) or a burst after it; nearer, it is moved onto the grid
 OFF_GRID_STEPS = 1.0
+# the product guard hands the correction back to the model only once its replayed forecasts miss
+# by this share of the rule's assumption's misses: a model and a rule forecasting about as well
+# would otherwise swap every few steps, each swap a step in the correction
+GUARD_RETURN = 0.8
 
 
 class Phase(StrEnum):
@@ -67,6 +71,7 @@ class Command:
     relearn_due: bool  # the monitor asked for a relearn at this step
     fallback: bool  # the guard dropped the predicted correction (NaN or absurd prediction)
     phase: Phase
+    ruled: bool = False  # the product guard flew the non-learned rule: the model forecast worse
 
 
 @dataclass
@@ -162,6 +167,15 @@ class Tracker:
         # and the states they led to, replayed through the model every step
         self._measures_bias = la is not None and la.bias == "measured"
         self._replay: deque[tuple[_Sent, Array]] = deque(maxlen=la.horizon if la else 1)
+        # the product guard (lookahead `guard: rule`): the running mean square misses (m^2) of
+        # the model's replayed forecasts and of the rule's assumption, and which one flies
+        self._guards = la is not None and la.guard == "rule"
+        self._keeps_replay = self._measures_bias or self._guards
+        self._skill = np.zeros(2)
+        self._skill_n = 0
+        self._ruling = False  # the guard has handed the correction to the rule
+        self._ruled = False  # ... and the last command flew it
+        self.rule_steps = 0  # steps the guard flew the rule
         self._bias = np.zeros(3)  # m, observed minus forecast over the horizon's second half
         self._bias_n = 0  # measurements in its running mean (counted up to bias_window_steps)
         self._age = 0.0  # s, how old the last observed state was when it arrived
@@ -254,7 +268,7 @@ class Tracker:
             # the first K samples; before them (before_k: adapt) every sample so far
             x, y, steps = self.history.first(min(n, self.cfg.support_k))
             self.predictor = ModelPredictor(self.meta_model.adapt(x, y))
-            self._bias_n = 0  # another model: its own bias
+            self._bias_n = self._skill_n = 0  # another model: its own bias and skill
             self.adapted = n >= self.cfg.support_k
             self.training_steps = steps
         elif (self._valid is False and self.method.monitor is not None
@@ -266,7 +280,7 @@ class Tracker:
         """The sample the last command's state and this one make; the monitor's s(k)."""
         assert self._sent is not None
         self._record(p, v)
-        if self._measures_bias:  # the other methods keep no replay
+        if self._keeps_replay:  # the other methods keep no replay
             if self._sent.has_accel:
                 self._replay.append((self._sent, p))
             else:
@@ -399,6 +413,7 @@ class Tracker:
         self._misses = 0
         self.predictor = ModelPredictor(result.model)
         self._bias_n = 0
+        self._skill_n = 0  # another model: its own skill
         self.training_steps = result.steps
         self.relearns += 1
 
@@ -409,6 +424,7 @@ class Tracker:
         pd_, vd_, ad_ = self.trajectory.sample(t_next)
         law = self.method.law
         prediction, fallback = NAN3, False
+        self._ruled = False
         prev_sp = self._sent.sp if self._sent is not None else pd_
         prev_sp_v = self._sent.sp_v if self._sent is not None else vd_
         now = Now(self._p, self._v, self._a, prev_sp, prev_sp_v)
@@ -446,6 +462,7 @@ class Tracker:
                 validation = NAN3
                 self._model_broke = True
         self.fallbacks += fallback
+        self.rule_steps += self._ruled
         self._validation = validation
         self._validations.append((self._k, validation))
         self._log.append((self._k, r, r_v, ad_))
@@ -459,7 +476,7 @@ class Tracker:
         phase = (Phase.UNCORRECTED if law == "none" else
                  Phase.CORRECTING if self.ready or law == "observed" else Phase.COLLECTING)
         return Command(self._t, r, r_v, pd_, vd_, c, self._d, prediction, validation,
-                       self._valid, self._due, fallback, phase)
+                       self._valid, self._due, fallback, phase, self._ruled)
 
     def _hint(self) -> float:
         """m along the path about which the closest point is searched."""
@@ -514,6 +531,9 @@ class Tracker:
                 expected = self._forecast_and_replay(now, inputs)[lag:]
         if not np.isfinite(expected).all() or self._absurd(expected[0], lag + 1):
             return rule, expected[0], True  # the guard: the non-learned rule flies this step
+        if self._ruling:  # the product guard: this model forecasts worse than the rule assumes
+            self._ruled = True
+            return rule, expected[0], False
         # the forecast lies on the observed state's time grid, a fraction of a step before the
         # setpoints' grid: it is compared with the path at its own times
         t_fore = t_next - frac * self.dt + ahead
@@ -527,7 +547,8 @@ class Tracker:
         else:
             target = self.trajectory.sample(t_fore)[0]
         c = lookahead_step(self._c, target, expected, self._d, self._mask, la.step_gain,
-                           self.method.gains.ki, self._applied_bias())
+                           self.method.gains.ki, self._applied_bias(),
+                           first=0 if la.averaged == "horizon" else None)
         return c, expected[0], False
 
     def _forecast_and_replay(self, now: Now, forecast: tuple[Array, Array, Array]) -> Array:
@@ -548,11 +569,43 @@ class Tracker:
         horizon = len(self._replay)
         half = horizon // 2
         observed = np.array([e[1] for e in self._replay])
+        if self._guards:
+            self._judge_skill(observed, out[1, :horizon], first.p + past[0][:horizon] - first.prev_sp,
+                              past[1][:horizon])
+        if not self._measures_bias:
+            return np.asarray(out[0])
         miss = (observed[half:] - out[1, half:horizon]).mean(axis=0) * self._mask
         if np.isfinite(miss).all() and float(np.abs(miss).max()) < self.cfg.limits.prediction_jump_max_m:
             self._bias_n = min(self._bias_n + 1, window)
             self._bias = self._bias + (miss - self._bias) / self._bias_n
         return np.asarray(out[0])
+
+    def _judge_skill(self, observed: Array, model: Array, rule: Array, sp_v: Array) -> None:
+        """The product guard's verdict from one replay (each (H, 3), m): the model's forecast of
+        the states observed over the last horizon, and the rule's, which takes the vehicle to
+        follow every shift of its setpoint at once with the offset it had at the start (a PID
+        on the observed deviation is the right law for exactly that vehicle). Their mean square
+        misses are averaged over `guard_window_steps`; the rule flies while the model's is the
+        larger, and the model again once it is below GUARD_RETURN of the rule's. With the
+        look-ahead's error from the path only the misses across it count (along the velocity
+        setpoints sp_v, (H, 3) m/s, a lagging cascade's forecasts miss by decimetres that the
+        law ignores)."""
+        la = self.method.lookahead
+        assert la is not None
+        misses = np.stack([observed - model, observed - rule]) * self._mask
+        if la.error == "path":
+            speed = np.linalg.norm(sp_v, axis=1, keepdims=True)
+            along = np.divide(sp_v, speed, out=np.zeros_like(sp_v), where=speed > 1e-3)
+            misses = misses - (misses * along).sum(axis=2, keepdims=True) * along
+        m2 = (misses ** 2).sum(axis=2).mean(axis=1)
+        if not np.isfinite(m2).all():
+            return  # a wild replay: the NaN and absurdity guards have it
+        self._skill_n = min(self._skill_n + 1, la.guard_window_steps)
+        self._skill = self._skill + (m2 - self._skill) / self._skill_n
+        if self._skill_n < la.guard_window_steps:
+            return  # not judged on a few steps: the first replays span an adaptation's transient
+        model_ms, rule_ms = float(self._skill[0]), float(self._skill[1])
+        self._ruling = model_ms > rule_ms if not self._ruling else model_ms > GUARD_RETURN * rule_ms
 
     def _applied_bias(self) -> Array | None:
         """The measured bias the forecast is corrected by (None: not measured long enough)."""
