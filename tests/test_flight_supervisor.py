@@ -3,7 +3,7 @@
 Each test breaks a flight for real (a killed process, a full disk, a second MAVLink client
 taking over, a flood of hostile setpoints) and asserts the end: the SITL's mode read back over
 MAVLink, the reason raised, logged or published, the exit code, and no process left behind.
-SITL instances 40-49 (this file's own UDP ports).
+SITL instances 40-49 and 16 (this file's own UDP ports).
 """
 
 from __future__ import annotations
@@ -326,6 +326,37 @@ async def test_an_outside_mode_change_is_obeyed_and_published(tmp_path: Path) ->
     assert ended[0]["exit_code"] == 4
     assert "outside control: mode LAND" in ended[0]["reason"]
     # not fought: from Land on, the vehicle only landed and disarmed (then PX4 shows Hold)
+    landing = after(beats, lambda hb: hb[0] == FlightMode.AUTO_LAND)
+    assert all(mode == FlightMode.AUTO_LAND or not armed for mode, armed in landing), landing
+
+
+async def test_a_land_from_outside_during_the_take_off_is_obeyed_at_once(
+        tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    """A ground station switches to Land the moment the take-off request is answered (as PX4's
+    failsafe did on a fresh PX4 SIH boot whose baro and compass failed: "Failsafe: blind land",
+    disarmed 5 s later). The companion ends as outside control, exit 4, commanding nothing:
+    before, it waited out 60 s for an altitude that never came and then commanded Land."""
+    real = link_module.FCLink._request
+
+    async def request(self: link_module.FCLink, what: str, call: Any,
+                      timeout_s: float = 10.0) -> Any:
+        out = await real(self, what, call, timeout_s)
+        if what == "takeoff":  # the pilot's switch, as soon as the climb has begun
+            ack = await asyncio.to_thread(gcs_command, sitl, mav.MAV_CMD_NAV_LAND)
+            assert ack.result == mav.MAV_RESULT_ACCEPTED
+        return out
+
+    monkeypatch.setattr(link_module.FCLink, "_request", request)
+    with own_sitl(16) as sitl, Heartbeats(sitl) as beats:
+        with pytest.raises(FlightEnded) as ended:
+            await fly(flight(sitl, tmp_path))
+        await asyncio.sleep(1.0)  # would a Hold or Land from the companion have arrived by now?
+    assert ended.value.kind == "outside-control", ended.value
+    assert ended.value.exit_code == 4
+    # what the HEARTBEATs showed from the second after the request on: still in Land, or
+    # landed and disarmed already (a take-off of a few centimetres, at 3 times real time)
+    assert re.fullmatch(r"outside control during the take-off: (mode LAND|disarmed)"
+                        r"(, then disarmed)?: nothing commanded", str(ended.value)), ended.value
     landing = after(beats, lambda hb: hb[0] == FlightMode.AUTO_LAND)
     assert all(mode == FlightMode.AUTO_LAND or not armed for mode, armed in landing), landing
 

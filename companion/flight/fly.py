@@ -32,7 +32,7 @@ import numpy.typing as npt
 
 from companion.config import Gains, load_tracker_config, method_for
 from companion.flight.flightlog import FlightLog, log_name, mission_header
-from companion.flight.link import FCLink, LinkError
+from companion.flight.link import FCLink, LinkError, TakenOver
 from companion.flight.mission_tasks import FlightView, GroundCommand, MissionRun
 from companion.flight.relearner import Relearner, RelearnerError
 from companion.flight.supervisor import (
@@ -290,6 +290,8 @@ async def _take_off(fc: FCLink, sup: Supervisor, flight: _Flight) -> FlightResul
         if not fc.armed_by_us:
             raise
         raise sup.signalled() from None
+    except TakenOver as exc:  # the autopilot's failsafe, a pilot: theirs now, not fought
+        raise await sup.end("outside-control", str(exc)) from None
     except Exception as exc:
         if not fc.armed_by_us:  # nothing flew: refused, as a bad model is
             raise FlightError(f"refusing to take off: {exc}") from None

@@ -17,6 +17,7 @@ import math
 import time
 import weakref
 from collections import deque
+from collections.abc import Callable
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
 from types import TracebackType
@@ -47,6 +48,12 @@ _TELEMETRY_STREAMS = ("position", "armed", "in_air", "mode", "landed", "health",
 REASON_WAIT_S = 0.5  # wall s a refusal waits for the STATUSTEXT that explains it
 HEARTBEAT_WAIT_S = 2.5  # wall s: mode and arming arrive with the 1 Hz HEARTBEAT
 UNARMABLE_MODES = frozenset({"OFFBOARD", "LAND", "RETURN_TO_LAUNCH"})  # PX4 refuses to arm there
+# MAVSDK's names of the modes a take-off passes through: PX4 climbs in Takeoff and holds on
+# arrival. Any other mode, or a disarm, is the autopilot's failsafe, a pilot or a ground station
+TAKEOFF_MODES = frozenset({"TAKEOFF", "HOLD"})
+# HEARTBEATs in a row that must show the take-off taken over: the armed flag and the mode come
+# from HEARTBEAT in two streams, and the first one after the request may be from before it
+TAKEN_OVER_BEATS = 2
 
 
 class LinkError(RuntimeError):
@@ -56,6 +63,11 @@ class LinkError(RuntimeError):
     def __init__(self, message: str, unanswered: bool = False) -> None:
         super().__init__(message)
         self.unanswered = unanswered
+
+
+class TakenOver(LinkError):  # noqa: N818 - an event, as FlightEnded
+    """Someone else took the vehicle during the take-off (PX4's failsafe: a blind land when its
+    sensors failed, measured on PX4 SIH; a pilot; a ground station): what they did, in words."""
 
 
 @dataclass
@@ -134,6 +146,7 @@ class FCLink:
         # absolute local z. Telemetry in `cells.position` is relative to it, setpoints added to it.
         self.home = np.zeros(3)
         self._released = False  # offboard given up to someone else: nothing is sent any more
+        self.streamed = False  # a setpoint has been handed to MAVSDK's offboard stream
 
     async def __aenter__(self) -> FCLink:
         _own_default_executor(asyncio.get_running_loop())
@@ -351,9 +364,50 @@ class FCLink:
         self.armed_by_us = True
         self.activity = "takeoff"
         await self._request("takeoff", self.action.takeoff())
+        still_ours = self._take_off_watch()
         await self.wait_until(f"the take-off to {altitude_m:.1f} m above home",
-                              lambda: abs(-self.cells.position[2] - altitude_m) < 0.15,
+                              lambda: still_ours()
+                              and abs(-self.cells.position[2] - altitude_m) < 0.15,
                               timeout_s)
+
+    def _take_off_watch(self) -> Callable[[], bool]:
+        """A check for the take-off's wait, from the request's answer on: True while the newest
+        HEARTBEAT since then (the second on: the first may be older than the switch it answers)
+        shows the vehicle armed in a take-off's mode (none yet: False, so that an altitude
+        reached under someone else's Land never starts Offboard over it, as it did in our SITL);
+        raises TakenOver once TAKEN_OVER_BEATS in a row show it disarmed or in another mode.
+        Before this, a failsafe Land during the climb (PX4 SIH lost its baro and compass on a
+        fresh boot: "Failsafe: blind land", then "Disarmed by landing" 5 s later) left the
+        companion waiting out its 60 s for an altitude that never came."""
+        c = self.cells
+        judged_at = time.monotonic()  # HEARTBEATs that arrived after the request's answer
+        skip = 1  # the first of them may have been sent before the request (or a pilot's) took
+        in_a_row = 0
+        shown: list[str] = []  # what those HEARTBEATs showed, each once, in order
+        ours = False
+
+        def check() -> bool:
+            nonlocal judged_at, skip, in_a_row, ours
+            if c.heartbeat_at <= judged_at:
+                return ours
+            judged_at = c.heartbeat_at
+            if skip:
+                skip -= 1
+                return False
+            what = ("disarmed" if not c.armed else
+                    f"mode {c.flight_mode}" if c.flight_mode not in TAKEOFF_MODES else None)
+            ours = what is None
+            if what is None:
+                in_a_row = 0
+                shown.clear()
+                return True
+            in_a_row += 1
+            if what not in shown:
+                shown.append(what)
+            if in_a_row >= TAKEN_OVER_BEATS:  # e.g. "mode LAND, then disarmed"
+                raise TakenOver(f"outside control during the take-off: {', then '.join(shown)}")
+            return False
+        return check
 
     async def _disarm_to_make_sure(self) -> str:
         """After an unanswered arm that no HEARTBEAT showed armed: the vehicle is on the ground,
@@ -434,6 +488,7 @@ class FCLink:
         if self._released:
             return
         assert self.offboard is not None
+        self.streamed = True
         self.last_setpoint = r
         r = r + self.home  # the mission frame to the autopilot's local frame
         self.offboard._plugin.set_position_velocity_ned(

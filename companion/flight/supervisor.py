@@ -65,7 +65,8 @@ ENDINGS = {e.kind: e for e in (
            "directory; no autopilot; arming denied): nothing flew"),
     Ending("ground-abort", 3, "hold", "aborted by a ground `abort` command"),
     Ending("outside-control", 4, "none", "a pilot, ground station or failsafe switched the mode "
-           "away from Offboard, or disarmed: streaming stopped, nothing commanded"),
+           "away from Offboard (or, during the take-off, away from Takeoff and Hold), or "
+           "disarmed: streaming stopped, nothing commanded"),
     Ending("corridor", 5, "hold", "the vehicle left the deviation corridor about the path "
            "(flight.corridor_m in params/companion.yaml)"),
     Ending("failure", 6, "hold", "the companion failed mid-flight: an exception, a task that "
@@ -173,7 +174,9 @@ class Supervisor:
             reason = self._outside_now() if reason == "outside control: landing" else reason
             # disarmed and left in Offboard (PX4 keeps the mode): not ours to change now; the
             # next flight switches to Hold before it arms (FCLink.leave_unarmable_mode)
-            done = "streaming stopped, nothing commanded"
+            # (taken over during the take-off, before any setpoint: nothing to stop)
+            done = "streaming stopped, nothing commanded" if self.fc.streamed \
+                else "nothing commanded"
         else:
             done = commanded or await self._command(ending.action)
         return self._record(kind, f"{reason}: {done}")
