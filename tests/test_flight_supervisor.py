@@ -3,7 +3,7 @@
 Each test breaks a flight for real (a killed process, a full disk, a second MAVLink client
 taking over, a flood of hostile setpoints) and asserts the end: the SITL's mode read back over
 MAVLink, the reason raised, logged or published, the exit code, and no process left behind.
-SITL instances 40-49 and 16 (this file's own UDP ports).
+SITL instances 40-49, 16 and 17 (this file's own UDP ports).
 """
 
 from __future__ import annotations
@@ -22,6 +22,7 @@ from contextlib import AbstractContextManager
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 import pytest
 from pymavlink.dialects.v20 import common as mav
 
@@ -301,6 +302,41 @@ async def test_a_denied_offboard_start_is_retried_then_lands(
     assert "offboard start failed 3 times" in str(ended.value)
     assert str(ended.value).endswith("commanded Land")
     assert mode == FlightMode.AUTO_LAND
+
+
+# ---------------------------------------------------------------- the end
+async def test_the_end_action_takes_over_a_vehicle_held_at_rest(
+        tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    """Before the mission's Land, the last position setpoint is held at zero velocity until the
+    vehicle is slow: PX4's Land starts from the setpoint it takes over, and after a velocity
+    setpoint of 1 m/s upwards (best's correction fed forward) it climbed 1-3 m on PX4 SIH."""
+    sent: list[tuple[np.ndarray, np.ndarray]] = []
+    landed_after: list[int] = []
+    real_send, real_land = link_module.FCLink.send, link_module.FCLink.land
+
+    async def send(self: link_module.FCLink, r: Any, r_v: Any, yaw_deg: float = 0.0) -> None:
+        sent.append((np.array(r, dtype=float), np.array(r_v, dtype=float)))
+        await real_send(self, r, r_v, yaw_deg)
+
+    async def land(self: link_module.FCLink, *a: Any, **kw: Any) -> None:
+        landed_after.append(len(sent))
+        await real_land(self, *a, **kw)
+
+    monkeypatch.setattr(link_module.FCLink, "send", send)
+    monkeypatch.setattr(link_module.FCLink, "land", land)
+    with own_sitl(17) as sitl:
+        result = await fly(flight(sitl, tmp_path, method="best"))
+    assert result.ended_by == "mission"
+    assert len(landed_after) == 1
+    before = sent[:landed_after[0]]
+    k = len(before)
+    while k and not before[k - 1][1].any():
+        k -= 1
+    braked = before[k:]  # the zero-velocity setpoints right before the Land
+    assert len(braked) >= 7, len(braked)  # more than BRAKED_S at 20 Hz
+    assert all(np.array_equal(r, braked[0][0]) for r, _ in braked), braked
+    assert k > 0  # the Tracker's last setpoint before them (its velocity is not zero)
+    assert np.array_equal(braked[0][0], before[k - 1][0])  # held where the mission left it
 
 
 # ---------------------------------------------------------------- outside control

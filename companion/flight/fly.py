@@ -66,6 +66,9 @@ TRANSFER_SPEED_M_S = 0.5  # to the mission's start, uncorrected
 SETTLE_S = 1.0  # held at the goal after the mission
 SETTLED_M, SETTLED_M_S = 0.03, 0.05  # at the start: within 3 cm and 5 cm/s ...
 SETTLE_MAX_S = 10.0  # ... or this long (simulated s): a slow cascade's integrators converge
+# after the mission: the last position setpoint held at zero velocity until the vehicle has been
+# slower than this for BRAKED_S, at most BRAKE_MAX_S (simulated s), before the end action
+BRAKED_M_S, BRAKED_S, BRAKE_MAX_S = 0.1, 0.3, 2.0
 
 
 __all__ = ["FlightConfig", "FlightEnded", "FlightError", "FlightResult", "fly", "prepare"]
@@ -394,7 +397,9 @@ class _Offboard:
             await _obeying(ground, self.transfer(here, start))
         view.phase = "settle"
         await _obeying(ground, self.settle(start))
-        return await self.mission()
+        flown = await self.mission()
+        await self.brake()
+        return flown
 
     async def stream(self, duration_s: float, setpoint: Callable[[float], tuple[Array, Array]],
                      guard: Callable[[], None], until: Callable[[], bool] = lambda: False) -> None:
@@ -432,6 +437,25 @@ class _Offboard:
         await self.stream(SETTLE_MAX_S, lambda _t: (start, np.zeros(3)),
                           lambda: self.guard(off_segment(fc.cells.position, start, start)),
                           until=settled)
+
+    async def brake(self) -> None:
+        """The last position setpoint held at zero velocity until the vehicle is slow, before
+        the end action. PX4's Land and Hold start from the setpoint they take over: the look-
+        ahead's correction moves up to its rate limit a step, and fed forward that is a velocity
+        setpoint of up to 1 m/s; on PX4 SIH, Land commanded after one of 1 m/s upwards climbed
+        1-3 m before it descended (2 of 6 flights, 2026-12-18; docs/px4.md)."""
+        fc, dt = self.fc, self.dt
+        r = fc.last_setpoint.copy()
+        slow_s = 0.0
+
+        def slowed() -> bool:
+            nonlocal slow_s
+            slow = np.linalg.norm(fc.cells.velocity) < BRAKED_M_S
+            slow_s = slow_s + dt if slow else 0.0
+            return slow_s > BRAKED_S
+
+        await self.stream(BRAKE_MAX_S, lambda _t: (r, np.zeros(3)),
+                          lambda: self.guard(off_segment(fc.cells.position, r, r)), until=slowed)
 
     async def mission(self) -> _Flown:
         """The mission under the Tracker, logged; a ground land or hold ends it early, as
