@@ -124,6 +124,12 @@ def test_pid_and_lookahead_step_by_hand() -> None:
     c = lookahead_step(np.array([0.0, 0.01, 0]), p_d, expected, np.array([0, 0, 0.05]),
                        np.array([1.0, 1.0, 0.0]), 0.5, 0.2, bias=np.array([0.1, 0, 0]))
     assert np.allclose(c, [-0.15, 0.01, 0.0])
+    # `averaged: horizon` (first=0): every step counts, e = -(0.6 + 0.6 + 0.1 + 0.3) / 4
+    early = np.array([[0.6, 0, 0], [0.6, 0, 0], [0.1, 0, 0], [0.3, 0, 0]])
+    c = lookahead_step(np.zeros(3), p_d, early, np.zeros(3), np.ones(3), 0.5, 0.2, first=0)
+    assert np.allclose(c, [-0.2, 0.0, 0.0])
+    c = lookahead_step(np.zeros(3), p_d, early, np.zeros(3), np.ones(3), 0.5, 0.2)
+    assert np.allclose(c, [-0.1, 0.0, 0.0])  # the second half alone
     assert np.allclose(clamp_norm(np.array([3.0, 4.0, 0]), 1.0), [0.6, 0.8, 0])
 
 
