@@ -74,6 +74,7 @@ class EstimateProfile:
             g = self.groups[name]
             p[L.EP_GM_SIGMA + j], p[L.EP_GM_TAU + j], p[L.EP_WHITE + j] = (g.gm_sigma, g.gm_tau_s,
                                                                          g.white)
+            p[L.EP_PHI + j], p[L.EP_DRIVE + j] = decay(g, self.period_s)
         rng = np.random.default_rng([seed, 0x0E57])
         h, v = self.origin_sigma_m
         p[L.EP_ORIGIN:L.EP_ORIGIN + 3] = rng.normal(0.0, 1.0, 3) * (h, h, v)
@@ -91,6 +92,16 @@ class EstimateProfile:
         sig = [self.groups[GROUPS[g]].gm_sigma for g in (0, 0, 1, 2, 2, 3, 4, 4, 4)]
         e[:] = rng.normal(0.0, 1.0, 9) * np.array(sig)
         return e
+
+
+def decay(group: ErrorGroup, period_s: float) -> tuple[float, float]:
+    """The group's Gauss-Markov factor over one estimator period and its drive (the sigma of the
+    normal added each update, sigma sqrt(1 - phi^2), which keeps the stationary sigma); -1 and 0
+    when the group has no correlated part."""
+    if group.gm_sigma > 0.0 and group.gm_tau_s > 0.0:
+        phi = math.exp(-period_s / group.gm_tau_s)
+        return phi, group.gm_sigma * math.sqrt(1.0 - phi * phi)
+    return -1.0, 0.0
 
 
 IDEAL = EstimateProfile("ideal", {g: ErrorGroup(0.0, 1.0, 0.0) for g in GROUPS},

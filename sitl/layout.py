@@ -63,7 +63,13 @@ EP_OFFSET = 19  # 19..21 constant position offset of the estimate, NED, m
 EP_PERIOD = 22  # estimator output period, s (EKF2: 10 ms)
 EP_DELAY = 23  # the published estimate lags the one the controller flies on by this many physics steps
 EP_SEED = 24  # the vehicle's noise stream (an integer below 2^52)
-N_EP = 25
+# 25..29 each group's Gauss-Markov factor over one period, exp(-period / tau), and 30..34 its
+# drive, sigma sqrt(1 - factor^2); factor -1: no correlated part. Derived from the columns above
+# once, when the row is made (an exp and a square root per group and update cost the batch more
+# than the estimate itself)
+EP_PHI = 25
+EP_DRIVE = 30
+N_EP = 35
 
 # Estimator state E[i, :]: the error processes.
 E_GM = 0  # 0..8 correlated part: position (3), velocity (3), attitude roll/pitch/yaw (3)

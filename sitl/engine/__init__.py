@@ -4,8 +4,10 @@ from pathlib import Path
 
 from sitl.engine.numba_cache import drop_stale
 
-drop_stale(Path(__file__).parent)  # before any kernel compiles or loads from the cache
+ENGINE_DIR = Path(__file__).parent
+LAYOUT = ENGINE_DIR.parent / "layout.py"  # its column constants are folded into the kernels
+drop_stale(ENGINE_DIR, also=(LAYOUT,))  # before any kernel compiles or loads from the cache
 
 from sitl.engine.core import Engine, SimState  # noqa: E402
 
-__all__ = ["Engine", "SimState"]
+__all__ = ["ENGINE_DIR", "LAYOUT", "Engine", "SimState"]

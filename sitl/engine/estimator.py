@@ -21,6 +21,7 @@ import numpy.typing as npt
 from numba import njit
 
 from sitl import layout as L
+from sitl.engine.jit import stepping
 from sitl.engine.physics import fault_value
 from sitl.engine.quat import euler_to_quat, qmul
 
@@ -86,48 +87,42 @@ def inverse_normal(p: float) -> float:
 
 
 @njit(cache=True, inline="always")
-def normal(seed: float, count: float, j: int) -> float:
-    """A standard normal: draw j (0 to 17) of update `count` of stream `seed`; every draw of
-    every update has its own counter, so no two are the same number."""
-    key = np.uint64(np.int64(seed))
-    n = np.uint64(np.int64(count)) * _DRAWS + np.uint64(j)
-    return inverse_normal(_uniform(key, n))
+def _normal(key: np.uint64, n: np.uint64) -> float:
+    """The standard normal of counter n of stream `key`."""
+    # (z >> 11) < 2^53 converts to float exactly through int64, one instruction; the unsigned
+    # conversion takes a branchy sequence on x86-64
+    u = (float(np.int64(_splitmix(key + n * _GOLDEN) >> _S11)) + 0.5) * _TWO_M53
+    return inverse_normal(u)
 
 
 @njit(cache=True, inline="always")
-def _decay(P: Array, i: int, g: int, period: float) -> tuple[float, float]:
-    """Group g's Gauss-Markov factor over one period and its drive (sigma sqrt(1 - phi^2));
-    phi = -1 when the group has no correlated part."""
-    sigma = P[i, L.EP_GM_SIGMA + g]
-    tau = P[i, L.EP_GM_TAU + g]
-    if sigma > 0.0 and tau > 0.0:
-        phi = math.exp(-period / tau)
-        return phi, sigma * math.sqrt(1.0 - phi * phi)
-    return -1.0, 0.0
+def normal(seed: float, count: float, j: int) -> float:
+    """A standard normal: draw j (0 to 17) of update `count` of stream `seed`; every draw of
+    every update has its own counter, so no two are the same number."""
+    return _normal(np.uint64(np.int64(seed)), np.uint64(np.int64(count)) * _DRAWS + np.uint64(j))
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def update_errors(i: int, E: Array, P: Array) -> None:
     """One estimator period: the Gauss-Markov parts decay and are driven, the white part redrawn."""
-    period = P[i, L.EP_PERIOD]
     count = E[i, L.E_COUNT] + 1.0
     E[i, L.E_COUNT] = count
-    # each group's decay and drive once per update, not once per component (the same numbers)
-    d0, d1, d2, d3, d4 = (_decay(P, i, 0, period), _decay(P, i, 1, period), _decay(P, i, 2, period),
-                          _decay(P, i, 3, period), _decay(P, i, 4, period))
-    seed = P[i, L.EP_SEED]
+    key = np.uint64(np.int64(P[i, L.EP_SEED]))
+    base = np.uint64(np.int64(count)) * _DRAWS
     for j in range(9):
         g = _GROUP[j]
-        phi, drive = d0 if g == 0 else d1 if g == 1 else d2 if g == 2 else d3 if g == 3 else d4
+        phi = P[i, L.EP_PHI + g]  # the group's decay and drive, made with the profile's row
         if phi >= 0.0:
-            E[i, L.E_GM + j] = phi * E[i, L.E_GM + j] + drive * normal(seed, count, j)
+            E[i, L.E_GM + j] = (phi * E[i, L.E_GM + j]
+                                + P[i, L.EP_DRIVE + g] * _normal(key, base + np.uint64(j)))
         else:
             E[i, L.E_GM + j] = 0.0
         white = P[i, L.EP_WHITE + g]  # a group without a white part draws nothing (counters:
-        E[i, L.E_WHITE + j] = white * normal(seed, count, 9 + j) if white != 0.0 else 0.0  # no shift)
+        E[i, L.E_WHITE + j] = (white * _normal(key, base + np.uint64(9 + j))  # no shift)
+                               if white != 0.0 else 0.0)
 
 
-@njit(cache=True)
+@stepping
 def sense(i: int, X: Array, XE: Array, E: Array, P: Array, F: Array, t: float) -> None:
     """Vehicle i's estimate at time t (s) into XE[i]: the state its controller flies on."""
     if P[i, L.EP_ON] > 0.5:

@@ -26,6 +26,7 @@ import numpy.typing as npt
 from numba import njit
 
 from sitl import layout as L
+from sitl.engine.jit import stepping
 from sitl.engine.mixer import mix
 from sitl.engine.quat import euler_to_quat, qmul, yaw_of
 from sitl.fcparams import FCGains
@@ -223,7 +224,7 @@ def rate_stage(rate_sp: Vec3, rate: Vec3, rate_dot: Vec3, rate_int: Vec3, V: Veh
     return (V.jxx * alpha_x, V.jyy * alpha_y, V.jzz * alpha_z), (i0, i1, i2)
 
 
-@njit(cache=True)
+@stepping
 def reset_memory(M: npt.NDArray[np.float64], i: int, yaw: float) -> None:
     for k in range(3):
         M[i, L.VEL_INT + k] = 0.0
@@ -236,7 +237,7 @@ def _store3(M: npt.NDArray[np.float64], i: int, col: int, v: Vec3) -> None:
     M[i, col], M[i, col + 1], M[i, col + 2] = v[0], v[1], v[2]
 
 
-@njit(cache=True)
+@stepping
 def controller(i: int, X: npt.NDArray[np.float64], M: npt.NDArray[np.float64],
                S: npt.NDArray[np.float64], V: VehicleConst, G: FCGains, roll_bias: float,
                pitch_bias: float, dt: float) -> tuple[float, float, float, float]:

@@ -6,11 +6,11 @@ import math
 
 import numpy as np
 import numpy.typing as npt
-from numba import njit
 
 from sitl import layout as L
 from sitl.engine.estimator import publish, sense
 from sitl.engine.fc import controller
+from sitl.engine.jit import stepping, stepping_nogil
 from sitl.engine.physics import fault_value, rigid_body_step
 from sitl.fcparams import FCGains
 from sitl.vehicle import VehicleConst
@@ -20,7 +20,7 @@ Array = npt.NDArray[np.float64]
 
 # nogil: the engine runs row blocks of a large batch on several threads at once (numba's
 # parfors cannot take the tuple constants, and threads over row blocks need nothing more).
-@njit(cache=True, nogil=True)
+@stepping_nogil
 def advance_rows(X: Array, XE: Array, M: Array, S: Array, F: Array, W: Array, E: Array,
                  P: Array, R: Array, V: VehicleConst, G: FCGains, t0: float, k0: int, dt: float,
                  n_steps: int, i0: int, i1: int, estimating: bool, delaying: bool) -> None:
@@ -52,7 +52,7 @@ def advance_rows(X: Array, XE: Array, M: Array, S: Array, F: Array, W: Array, E:
                 publish(i, XE, R, (k0 + n_steps) % n_ring, t)
 
 
-@njit(cache=True)
+@stepping
 def prime(X: Array, XE: Array, E: Array, P: Array, F: Array, R: Array, t: float,
           fresh: npt.NDArray[np.bool_], refill: bool) -> None:
     """The estimate of time t for the `fresh` vehicles (a reset: their noise stream takes one

@@ -23,6 +23,7 @@ import numpy.typing as npt
 from numba import njit
 
 from sitl import layout as L
+from sitl.engine.jit import stepping
 from sitl.engine.quat import qmul, rot, yaw_of
 from sitl.vehicle import VehicleConst
 
@@ -36,12 +37,15 @@ LAND_REST = 1e-6  # m: within this of the ground the vehicle counts as touching 
 @njit(cache=True, inline="always")
 def fault_value(F: npt.NDArray[np.float64], i: int, ch: int, t: float) -> float:
     """The value of fault channel ch of vehicle i at time t (s): a step or a linear ramp."""
+    # all four loaded before the first branch: loads inside the branches made this 40 ns a call
+    # on x86-64 (measured 2026-12-18: the estimate's five calls a physics step were most of its
+    # cost), up front it is 4 ns; the same arithmetic either way
     onset = float(F[i, ch, L.ONSET])
     start = float(F[i, ch, L.START])
-    if t < onset:
-        return start
     target = float(F[i, ch, L.TARGET])
     ramp = float(F[i, ch, L.RAMP])
+    if t < onset:
+        return start
     if ramp <= 0.0 or t >= onset + ramp:
         return target
     return start + (target - start) * (t - onset) / ramp
@@ -201,7 +205,7 @@ def ground_contact(pos_z: float, vel: Vec3, rate: Vec3, q: Vec4,
     return pos_z, (vx, vy, vz), (wx, wy, wz), (qw, qx, qy, qz), (ax, ay, az), resting
 
 
-@njit(cache=True)
+@stepping
 def rigid_body_step(i: int, X: npt.NDArray[np.float64], M: npt.NDArray[np.float64],
                     F: npt.NDArray[np.float64], W: npt.NDArray[np.float64], V: VehicleConst,
                     u0: float, u1: float, u2: float, u3: float, t: float, dt: float,
