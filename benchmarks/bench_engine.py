@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 import time
 from collections.abc import Callable
 
@@ -65,28 +66,43 @@ def server_step(sim_s: float) -> float:
     return sim_s / best_of(3, once)
 
 
-def batch(n: int, sim_s: float, threads: int, estimate: str = "ideal", draws: bool = True) -> float:
-    """Vehicle-seconds per wall second: n faulty vehicles along a line, 20 Hz setpoints, flying
-    on estimates of `estimate` (ideal: the truth); without `draws` the estimator's updates (the
-    noise stream) are off and the estimate is formed from the errors it started with."""
+def _batch_once(n: int, sim_s: float, threads: int, estimate: str = "ideal",
+                draws: bool = True) -> tuple[float, float]:
+    """One flight of n faulty vehicles along a line at 20 Hz setpoints, on estimates of
+    `estimate` (ideal: the truth): its wall and CPU seconds. Without `draws` the estimator's
+    updates (the noise stream) are off and the estimate is formed from the errors it started with."""
     def line(t: float) -> Setpoints:
         return Setpoints(position=[0.5 * t, 0.0, -1.0], velocity=[0.5, 0.0, 0.0])
 
     faults = [[ThrustLoss(rotor=1 + i % 4, efficiency=0.5 + 0.5 * (i % 7) / 7)] for i in range(n)]
+    e = make_engine(faults, fc="px4")
+    e.threads = threads
+    if estimate != "ideal":
+        e.set_estimate(parse_estimate(estimate), seed=np.arange(n))
+        if not draws:  # the estimate path without its noise updates; the 1 mm origin keeps
+            e.state.est_p[:, L.EP_ON] = 0.0  # it on (an estimate equal to the truth skips it)
+            e.state.est_p[:, L.EP_ORIGIN] = 0.001
+    wall, cpu = time.perf_counter(), time.process_time()
+    fly(e, reference=line, duration_s=sim_s, setpoint_rate_hz=20.0)
+    return time.perf_counter() - wall, time.process_time() - cpu
 
-    def once() -> float:
-        e = make_engine(faults, fc="px4")
-        e.threads = threads
-        if estimate != "ideal":
-            e.set_estimate(parse_estimate(estimate), seed=np.arange(n))
-            if not draws:  # the estimate path without its noise updates; the 1 mm origin keeps
-                e.state.est_p[:, L.EP_ON] = 0.0  # it on (an estimate equal to the truth skips it)
-                e.state.est_p[:, L.EP_ORIGIN] = 0.001
-        t = time.perf_counter()
-        fly(e, reference=line, duration_s=sim_s, setpoint_rate_hz=20.0)
-        return time.perf_counter() - t
 
-    return n * sim_s / best_of(3, once)
+def batch(n: int, sim_s: float, threads: int, estimate: str = "ideal", draws: bool = True) -> float:
+    """Vehicle-seconds per wall second, the best of 3 flights."""
+    return n * sim_s / best_of(3, lambda: _batch_once(n, sim_s, threads, estimate, draws)[0])
+
+
+def cpu_ratios(n: int, sim_s: float, variants: dict[str, tuple[str, bool]],
+               repeats: int = 5) -> dict[str, float]:
+    """Each variant's throughput over the truth's (one thread, CPU seconds, the best of
+    `repeats`), the variants flown in turn within each repeat: a neighbour's load on the shared
+    machine then falls on all of them alike instead of on whichever ran during it."""
+    best = dict.fromkeys(["ideal", *variants], math.inf)
+    for _ in range(repeats):
+        best["ideal"] = min(best["ideal"], _batch_once(n, sim_s, 1)[1])
+        for key, (estimate, draws) in variants.items():
+            best[key] = min(best[key], _batch_once(n, sim_s, 1, estimate, draws)[1])
+    return {key: best["ideal"] / best[key] for key in variants}
 
 
 def run(quick: bool = False) -> dict[str, float]:
@@ -100,17 +116,14 @@ def run(quick: bool = False) -> dict[str, float]:
         "batch_1000_vision_vehicle_s_per_s_1_thread": batch(1000, 10.0 * scale, 1, "vision"),
         "batch_1000_vision_50ms_vehicle_s_per_s_1_thread": batch(1000, 10.0 * scale, 1,
                                                                  "vision@50ms"),
-        "batch_1000_vision_no_draws_vehicle_s_per_s_1_thread": batch(1000, 10.0 * scale, 1,
-                                                                     "vision", draws=False),
     }
     # issue 12: within 20 % of the truth-only engine, compared within one run (shared machine)
-    out["batch_vision_vs_ideal"] = (out["batch_1000_vision_vehicle_s_per_s_1_thread"]
-                                    / out["batch_1000_vehicle_s_per_s_1_thread"])
-    out["batch_vision_50ms_vs_ideal"] = (out["batch_1000_vision_50ms_vehicle_s_per_s_1_thread"]
-                                         / out["batch_1000_vehicle_s_per_s_1_thread"])
-    out["batch_vision_no_draws_vs_ideal"] = (
-        out["batch_1000_vision_no_draws_vehicle_s_per_s_1_thread"]
-        / out["batch_1000_vehicle_s_per_s_1_thread"])
+    ratios = cpu_ratios(1000, 10.0 * scale, {"vision": ("vision", True),
+                                              "vision_50ms": ("vision@50ms", True),
+                                              "vision_no_draws": ("vision", False)})
+    out["batch_vision_vs_ideal"] = ratios["vision"]
+    out["batch_vision_50ms_vs_ideal"] = ratios["vision_50ms"]
+    out["batch_vision_no_draws_vs_ideal"] = ratios["vision_no_draws"]
     out["batch_thread_scaling"] = (out["batch_1000_vehicle_s_per_s_2_threads"]
                                    / out["batch_1000_vehicle_s_per_s_1_thread"])
     print("engine (500 Hz physics, hummingbird, px4 profile, one weak rotor):")
@@ -125,7 +138,7 @@ def run(quick: bool = False) -> dict[str, float]:
          "vehicle-s/s"),
         ("  ... with a 50 ms output delay", "batch_1000_vision_50ms_vehicle_s_per_s_1_thread",
          "vehicle-s/s"),
-        ("vision / ideal throughput", "batch_vision_vs_ideal", "x"),
+        ("vision / ideal throughput (CPU, in turn, best of 5)", "batch_vision_vs_ideal", "x"),
         ("vision@50ms / ideal throughput", "batch_vision_50ms_vs_ideal", "x"),
         ("vision without its noise draws / ideal", "batch_vision_no_draws_vs_ideal", "x"),
     ]
