@@ -130,12 +130,18 @@ def test_local_ray_gives_the_same_rows_as_the_pool(tmp_path: Path,
     assert comparable(rows) == comparable(pool_rows)
 
 
+def _default_sigint() -> None:
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
 def test_interrupted_sweep_resumes(tmp_path: Path, pool_rows: list[dict[str, Any]]) -> None:
     grid, out = grid_file(tmp_path), tmp_path / "out"
     args = [sys.executable, "-m", "companion", "sweep", "--grid", str(grid), "--out", str(out),
             "--workers", "1", "--format", "csv", "--no-plots"]
+    # SIGINT restored for the child: a launcher in the background (`nohup ... &`) hands it on
+    # ignored, and Python then installs no KeyboardInterrupt for it (the sweep would fly on)
     proc = subprocess.Popen(args, cwd=REPO, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-                            text=True)
+                            text=True, preexec_fn=_default_sigint)  # noqa: PLW1509
     deadline = time.monotonic() + 120
     while not list((out / "chunks").glob("*.csv")) and time.monotonic() < deadline:
         time.sleep(0.05)
