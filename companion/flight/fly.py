@@ -425,18 +425,8 @@ class _Offboard:
     async def settle(self, start: Array) -> None:
         """Hold the start until the vehicle is still there for half a second (at most
         SETTLE_MAX_S): the mission's first second then begins from rest, as it was planned."""
-        fc, dt = self.fc, self.dt
-        still = {"s": 0.0}
-
-        def settled() -> bool:
-            near = np.linalg.norm(fc.cells.position - start) < SETTLED_M
-            slow = np.linalg.norm(fc.cells.velocity) < SETTLED_M_S
-            still["s"] = still["s"] + dt if near and slow else 0.0
-            return still["s"] >= 0.5
-
-        await self.stream(SETTLE_MAX_S, lambda _t: (start, np.zeros(3)),
-                          lambda: self.guard(off_segment(fc.cells.position, start, start)),
-                          until=settled)
+        await self.hold_still(start, SETTLE_MAX_S, speed_m_s=SETTLED_M_S, for_s=0.5,
+                              within_m=SETTLED_M)
 
     async def brake(self) -> None:
         """The last position setpoint held at zero velocity until the vehicle is slow, before
@@ -444,18 +434,26 @@ class _Offboard:
         ahead's correction moves up to its rate limit a step, and fed forward that is a velocity
         setpoint of up to 1 m/s; on PX4 SIH, Land commanded after one of 1 m/s upwards climbed
         1-3 m before it descended (2 of 6 flights, 2026-12-18; docs/px4.md)."""
+        await self.hold_still(self.fc.last_setpoint.copy(), BRAKE_MAX_S, speed_m_s=BRAKED_M_S,
+                              for_s=BRAKED_S + self.dt / 2)  # more than BRAKED_S: one step past
+
+    async def hold_still(self, r: Array, max_s: float, *, speed_m_s: float, for_s: float,
+                         within_m: float | None = None) -> None:
+        """Stream the position r at zero velocity until the vehicle has been slower than
+        speed_m_s (and, with within_m, that near r) for for_s, at most max_s (simulated s)."""
         fc, dt = self.fc, self.dt
-        r = fc.last_setpoint.copy()
-        slow_s = 0.0
+        still_s = 0.0
 
-        def slowed() -> bool:
-            nonlocal slow_s
-            slow = np.linalg.norm(fc.cells.velocity) < BRAKED_M_S
-            slow_s = slow_s + dt if slow else 0.0
-            return slow_s > BRAKED_S
+        def still() -> bool:
+            nonlocal still_s
+            ok = bool(np.linalg.norm(fc.cells.velocity) < speed_m_s)
+            if within_m is not None:
+                ok = ok and bool(np.linalg.norm(fc.cells.position - r) < within_m)
+            still_s = still_s + dt if ok else 0.0
+            return still_s >= for_s
 
-        await self.stream(BRAKE_MAX_S, lambda _t: (r, np.zeros(3)),
-                          lambda: self.guard(off_segment(fc.cells.position, r, r)), until=slowed)
+        await self.stream(max_s, lambda _t: (r, np.zeros(3)),
+                          lambda: self.guard(off_segment(fc.cells.position, r, r)), until=still)
 
     async def mission(self) -> _Flown:
         """The mission under the Tracker, logged; a ground land or hold ends it early, as
