@@ -7,7 +7,8 @@ five or six arrays each and branch, so the atomics stayed: measured 2026-12-18 o
 machine, the estimate's `sense` took 126 ns a call with them and 46 ns without, and a batch of
 1,000 vehicles flew 15 % more vehicle-seconds a second on the truth. The arrays are owned by the
 engine's Python objects for as long as any kernel runs and no stepping function makes, keeps or
-returns one, so nothing needs counting. `_nrt` is numba's own switch for it (numba 0.68).
+returns one, so nothing needs counting (numba refuses to compile one that makes an array
+without it: a TypingError, not a leak). `_nrt` is numba's own switch for it (numba 0.68).
 """
 
 from __future__ import annotations
