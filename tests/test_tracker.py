@@ -609,6 +609,34 @@ def test_the_lookahead_holds_the_vehicle_to_the_clock_or_only_to_the_path(
         assert abs(cmd.c[0]) < 1e-6  # along the line: left where it was
 
 
+def test_the_measured_bias_from_the_path_lies_across_it() -> None:
+    """`error: path` with `bias: measured`: the forecast error from the path lies across the
+    path, so the bias taken from it must too. The shipped model forecasts a vehicle that flies
+    its velocity setpoint exactly (on the line, along north) wrongly, along the path as well as
+    across it; a bias with its along-track part pushed the correction along the path step after
+    step (c_north 0.47 m after 8 s, before the fix). Across the line it still corrects."""
+    base = load_tracker_config().method("best")
+    assert base.lookahead is not None
+    la = base.lookahead.model_copy(update={"error": "path", "bias": "measured",
+                                           "bias_window_steps": 5})
+    method = base.model_copy(update={"lookahead": la, "latency": "ignore",
+                                     "velocity_filter_s": None})
+    tr = Tracker(LINE, method, load_tracker_config(),
+                 model=load_model(params_dir() / "models" / "broad-state-pd"))
+    p, v = np.array([0.0, -0.05, -1.0]), np.array([1.0, 0.0, 0.0])
+    cs = []
+    for k in range(160):
+        tr.observe(k * DT, p, v)
+        cmd = tr.command()
+        cs.append(cmd.c)
+        v = cmd.r_v.copy()
+        p = p + DT * v
+    c = np.array(cs)
+    assert np.abs(tr._bias[0]) > 0.005  # the model's forecasts do miss along the path
+    assert np.abs(c[:, 0]).max() < 1e-9  # and the correction never moves along it
+    assert np.abs(c[40:, 1]).max() > 0.01  # across it, the look-ahead corrects
+
+
 @pytest.mark.parametrize("guard", ["none", "rule"])
 def test_the_product_guard_flies_the_rule_where_the_model_forecasts_worse(
         guard: Literal["none", "rule"]) -> None:

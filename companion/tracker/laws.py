@@ -31,6 +31,14 @@ def clamp_norm(v: Array, limit: float) -> Array:
     return v * (limit / n) if n > limit else v
 
 
+def across(x: Array, direction: Array) -> Array:
+    """x (..., 3) without its part along `direction` (..., 3, any length; the path's velocity):
+    what lies across the path. Where the direction is below 1 mm/s (a hold) x is kept whole."""
+    speed = np.linalg.norm(direction, axis=-1, keepdims=True)
+    along = np.divide(direction, speed, out=np.zeros_like(direction), where=speed > 1e-3)
+    return np.asarray(x - (x * along).sum(axis=-1, keepdims=True) * along)
+
+
 def lookahead_step(c_prev: Array, p_d: Array, expected: Array, d: Array, mask: Array,
                    step_gain: float, ki: float, bias: Array | None = None,
                    first: int | None = None) -> Array:

@@ -27,7 +27,7 @@ from companion.config import Method, Monitor, TrackerConfig
 from companion.learning.features import StepInputs
 from companion.learning.model import Model
 from companion.tracker.history import History
-from companion.tracker.laws import clamp_norm, lookahead_step, pid
+from companion.tracker.laws import across, clamp_norm, lookahead_step, pid
 from companion.tracker.predictor import ModelPredictor, Now, Predictor
 from companion.tracker.relearn import Relearned, RelearnJob
 from companion.trajectory import Trajectory
@@ -539,16 +539,23 @@ class Tracker:
         t_fore = t_next - frac * self.dt + ahead
         if la.error == "path":  # searched from the vehicle's progress to each forecast time's
             traj = self.trajectory  # point on the path, as d(k) is
-            _, target, _ = traj.closest(expected, s_hint=self._hint(),
-                                        window_m=self.cfg.closest_window_m,
-                                        s_clock=traj.arc_lengths(t_fore))
+            t_near, target, _ = traj.closest(expected, s_hint=self._hint(),
+                                             window_m=self.cfg.closest_window_m,
+                                             s_clock=traj.arc_lengths(t_fore))
         elif frac == 0.0:
             target = p_d
         else:
             target = self.trajectory.sample(t_fore)[0]
+        first = 0 if la.averaged == "horizon" else None
+        bias = self._applied_bias()
+        if bias is not None and la.error == "path":
+            # the error from the path lies across it, and so must the bias taken from it: the
+            # bias's part along the path (a lagging cascade's forecasts trail by decimetres)
+            # would otherwise push the correction along the path, step after step
+            half = la.horizon // 2 if first is None else first
+            bias = across(bias, self.trajectory.sample(t_near[half:])[1]).mean(axis=0)
         c = lookahead_step(self._c, target, expected, self._d, self._mask, la.step_gain,
-                           self.method.gains.ki, self._applied_bias(),
-                           first=0 if la.averaged == "horizon" else None)
+                           self.method.gains.ki, bias, first=first)
         return c, expected[0], False
 
     def _forecast_and_replay(self, now: Now, forecast: tuple[Array, Array, Array]) -> Array:
@@ -594,9 +601,7 @@ class Tracker:
         assert la is not None
         misses = np.stack([observed - model, observed - rule]) * self._mask
         if la.error == "path":
-            speed = np.linalg.norm(sp_v, axis=1, keepdims=True)
-            along = np.divide(sp_v, speed, out=np.zeros_like(sp_v), where=speed > 1e-3)
-            misses = misses - (misses * along).sum(axis=2, keepdims=True) * along
+            misses = across(misses, sp_v)
         m2 = (misses ** 2).sum(axis=2).mean(axis=1)
         if not np.isfinite(m2).all():
             return  # a wild replay: the NaN and absurdity guards have it
