@@ -41,7 +41,7 @@ def across(x: Array, direction: Array) -> Array:
 
 def lookahead_step(c_prev: Array, p_d: Array, expected: Array, d: Array, mask: Array,
                    step_gain: float, ki: float, bias: Array | None = None,
-                   first: int | None = None) -> Array:
+                   first: int | None = None, path_v: Array | None = None) -> Array:
     """c(k+1) = c(k) + gain e~ + ki d(k): an integrator on the predicted future error.
 
     e~ is the time-indexed error p_d - p~ predicted through the adapted model with the
@@ -52,9 +52,15 @@ def lookahead_step(c_prev: Array, p_d: Array, expected: Array, d: Array, mask: A
     model's errors into oscillation here (docs/tracker.md). `bias`: how far the vehicle has
     been landing from the model's forecasts over the same part of the horizon (m), added to
     them. `first`: the forecast step the average starts at instead (0: the whole horizon).
+    `path_v` (H, 3): the path's velocity at each p_d when the error is the path's (p_d the
+    closest points): that error lies across the path, and so must the bias taken from it; its
+    part along the path (a lagging cascade's forecasts trail by decimetres) would otherwise push
+    the correction along the path, step after step.
     """
     half = len(p_d) // 2 if first is None else first
     e = (p_d[half:] - expected[half:]).mean(axis=0)
     if bias is not None:
+        if path_v is not None:
+            bias = across(bias, path_v[half:]).mean(axis=0)
         e = e - bias
     return np.asarray(c_prev + (step_gain * e + ki * d) * mask)

@@ -537,25 +537,21 @@ class Tracker:
         # the forecast lies on the observed state's time grid, a fraction of a step before the
         # setpoints' grid: it is compared with the path at its own times
         t_fore = t_next - frac * self.dt + ahead
+        bias, path_v = self._applied_bias(), None
         if la.error == "path":  # searched from the vehicle's progress to each forecast time's
             traj = self.trajectory  # point on the path, as d(k) is
             t_near, target, _ = traj.closest(expected, s_hint=self._hint(),
                                              window_m=self.cfg.closest_window_m,
                                              s_clock=traj.arc_lengths(t_fore))
+            if bias is not None:
+                path_v = traj.sample(t_near)[1]
         elif frac == 0.0:
             target = p_d
         else:
             target = self.trajectory.sample(t_fore)[0]
-        first = 0 if la.averaged == "horizon" else None
-        bias = self._applied_bias()
-        if bias is not None and la.error == "path":
-            # the error from the path lies across it, and so must the bias taken from it: the
-            # bias's part along the path (a lagging cascade's forecasts trail by decimetres)
-            # would otherwise push the correction along the path, step after step
-            half = la.horizon // 2 if first is None else first
-            bias = across(bias, self.trajectory.sample(t_near[half:])[1]).mean(axis=0)
         c = lookahead_step(self._c, target, expected, self._d, self._mask, la.step_gain,
-                           self.method.gains.ki, bias, first=first)
+                           self.method.gains.ki, bias,
+                           first=0 if la.averaged == "horizon" else None, path_v=path_v)
         return c, expected[0], False
 
     def _forecast_and_replay(self, now: Now, forecast: tuple[Array, Array, Array]) -> Array:

@@ -46,7 +46,9 @@ def _splitmix(z: np.uint64) -> np.uint64:
 @njit(cache=True, inline="always")
 def _uniform(key: np.uint64, n: np.uint64) -> float:
     """A uniform number in (0, 1), the n-th of the stream `key`."""
-    return (float(_splitmix(key + n * _GOLDEN) >> _S11) + 0.5) * _TWO_M53
+    # (z >> 11) < 2^53 converts to float exactly through int64, one instruction; the unsigned
+    # conversion takes a branchy sequence on x86-64
+    return (float(np.int64(_splitmix(key + n * _GOLDEN) >> _S11)) + 0.5) * _TWO_M53
 
 
 # Acklam's rational approximation of the inverse normal CDF (relative error below 1.2e-9): one
@@ -89,10 +91,7 @@ def inverse_normal(p: float) -> float:
 @njit(cache=True, inline="always")
 def _normal(key: np.uint64, n: np.uint64) -> float:
     """The standard normal of counter n of stream `key`."""
-    # (z >> 11) < 2^53 converts to float exactly through int64, one instruction; the unsigned
-    # conversion takes a branchy sequence on x86-64
-    u = (float(np.int64(_splitmix(key + n * _GOLDEN) >> _S11)) + 0.5) * _TWO_M53
-    return inverse_normal(u)
+    return inverse_normal(_uniform(key, n))
 
 
 @njit(cache=True, inline="always")
