@@ -14,6 +14,10 @@ MPC_LAND_SPEED:   {type: float, default: 0.7,  min: 0.2,  max: 3.0,  unit: m/s, 
 MPC_LAND_ALT1:    {type: float, default: 10.0, min: 0.0,  max: 122.0, unit: m,   description: "Below this altitude a landing descends at MPC_LAND_SPEED"}
 MPC_Z_VEL_MAX_UP: {type: float, default: 3.0,  min: 0.5,  max: 8.0,  unit: m/s,  description: "Climb speed of the return"}
 MPC_Z_VEL_MAX_DN: {type: float, default: 1.5,  min: 0.5,  max: 4.0,  unit: m/s,  description: "Descent speed of a landing above MPC_LAND_ALT1"}
+MPC_JERK_AUTO:    {type: float, default: 4.0,  min: 1.0,  max: 80.0, unit: m/s^3, description: "Jerk limit of the automatic modes' trajectory (the takeover from Offboard brakes with it)"}
+MPC_ACC_HOR:      {type: float, default: 3.0,  min: 2.0,  max: 15.0, unit: m/s^2, description: "Horizontal acceleration limit of the automatic modes"}
+MPC_ACC_UP_MAX:   {type: float, default: 4.0,  min: 2.0,  max: 15.0, unit: m/s^2, description: "Upward acceleration limit of the automatic modes"}
+MPC_ACC_DOWN_MAX: {type: float, default: 3.0,  min: 2.0,  max: 15.0, unit: m/s^2, description: "Downward acceleration limit of the automatic modes"}
 COM_OF_LOSS_T:    {type: float, default: 1.0,  min: 0.0,  max: 60.0, unit: s,    description: "Offboard setpoint timeout: failsafe after this long without a setpoint"}
 COM_OBL_RC_ACT:   {type: int,   default: 0,    min: 0,    max: 7,    unit: "",    description: "Offboard-loss action: 0 Position, 1 Altitude, 2 Manual (all three: Return without RC), 3 Return, 4 Land, 5 Hold, 6 Terminate, 7 Disarm"}
 COM_DISARM_LAND:  {type: float, default: 2.0,  min: -1.0, max: 20.0, unit: s,    description: "Auto-disarm this long after landing (< 0 disables)"}

@@ -20,7 +20,7 @@ OFFBOARD_LOSS_WALL_S = 1.0
 
 # Instances rotate so that consecutive tests never reuse a port still held by a slow stop. Under
 # pytest-xdist (scripts/test runs two workers, file by file) each worker has its own range, away
-# from every instance a test names itself (12-17, 30, 40-51, 59-66, 77; 9 is PX4 SIH's) and from
+# from every instance a test names itself (12-17, 30, 39-51, 59-66, 77; 9 is PX4 SIH's) and from
 # their i +/- 40 (PX4's ports give instance i + 40 the MAVSDK port of instance i's offboard link).
 _WORKER = os.environ.get("PYTEST_XDIST_WORKER", "gw0")
 _FIRST = {"gw0": 1, "gw1": 201}.get(_WORKER, 1)

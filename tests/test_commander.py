@@ -153,7 +153,9 @@ def test_geofence_refuses_far_setpoints_and_holds_on_a_breach() -> None:
     sim.run(6.0, offboard=out)
     assert sim.c.mode == FlightMode.AUTO_LOITER
     assert "Geofence violated" in sim.texts
-    assert np.hypot(*sim.e.position[0, :2]) < 13.0
+    # Hold brakes from 4 m/s as PX4 does (MPC_ACC_HOR 3 m/s^2, MPC_JERK_AUTO 4 m/s^3: about
+    # 4 m), from a breach detected just past 10 m
+    assert np.hypot(*sim.e.position[0, :2]) < 16.0
 
 
 def test_every_streamable_message_has_a_builder() -> None:
@@ -270,3 +272,35 @@ def test_battery_drains_while_armed_down_to_its_floor_and_counts_the_charge_draw
     assert b.consumed_mah == pytest.approx(amps)
     assert b.electrics(7.2, armed=False, mean_motor_command=0.5)[1] == 0.0
     assert b.consumed_mah == pytest.approx(amps)
+
+
+@pytest.mark.parametrize("mode", [FlightMode.AUTO_LOITER, FlightMode.AUTO_LAND])
+@pytest.mark.parametrize("at_rest", [False, True])
+def test_hold_and_land_take_over_from_the_last_offboard_setpoints_motion(
+        mode: FlightMode, at_rest: bool) -> None:
+    """As PX4's FlightTaskAuto, Hold and Land start from the last setpoint, its velocity and the
+    acceleration the controller made of it, and brake from there at MPC_JERK_AUTO: after
+    velocity setpoints that flip +-1 m/s every step (best's correction fed forward on PX4), the
+    mode entered on an upward one climbs on for metres (PX4 SIH: 2.8 m); after 0.3 s of
+    setpoints at rest it stays where it was entered."""
+    sim = Sim()
+    _airborne(sim)
+    up = Setpoint((0.0, 0.0, -3.0), (0.0, 0.0, -1.0))
+    down = Setpoint((0.0, 0.0, -3.0), (0.0, 0.0, 1.0))
+    sim.run(0.2, offboard=up)
+    assert sim.c.set_mode(FlightMode.OFFBOARD) == ACCEPTED
+    for k in range(40):
+        sim.run(0.05, offboard=up if k % 2 else down)  # k = 39, the last: up
+    if at_rest:
+        sim.run(0.3, offboard=Setpoint((0.0, 0.0, sim.z), (0.0, 0.0, 0.0)))
+    entered_z = sim.z
+    assert sim.c.set_mode(mode) == ACCEPTED
+    heights = []
+    for _ in range(30):
+        sim.run(0.1)
+        heights.append(entered_z - sim.z)
+    if at_rest:
+        assert max(heights) < 0.05, heights
+    else:
+        assert max(heights) > 2.0, heights  # measured 4.1 m here (PX4 SIH, one flight: 2.8)
+    assert sim.c.mode == mode

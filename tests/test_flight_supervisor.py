@@ -9,6 +9,7 @@ SITL instances 40-49, 16 and 17 (this file's own UDP ports).
 from __future__ import annotations
 
 import asyncio
+import dataclasses
 import os
 import re
 import signal
@@ -27,6 +28,7 @@ import pytest
 from pymavlink.dialects.v20 import common as mav
 
 from companion.cli import main
+from companion.evaluation.ulog_truth import load_truth_csv
 from companion.flight import link as link_module
 from companion.flight.flightlog import read_log
 from companion.flight.fly import FlightConfig, FlightEnded, fly
@@ -282,6 +284,38 @@ async def test_a_control_task_that_dies_ends_in_hold(tmp_path: Path,
         mode, armed = sitl_mode(sitl)
     assert ended.value.exit_code == 6
     assert (mode, armed) == (FlightMode.AUTO_LOITER, True)
+
+
+async def test_a_hold_from_chattering_setpoints_is_taken_over_at_rest(
+        tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    """Hold takes over from the last setpoint's motion (PX4's FlightTaskAuto, emulated by the
+    SITL: sitl/mavlink/navigator.py Brake): a control task that dies while its velocity
+    setpoints flip +-1 m/s in z every step (best's correction fed forward on PX4) would leave
+    the vehicle climbing for metres (PX4 SIH climbed 2.7 m on Ctrl-C). The ending streams the
+    vehicle's position at rest first (link.REST_S): on the truth, no climb."""
+    real = Tracker.command
+    calls = {"n": 0}
+
+    def command(self: Tracker) -> Command:
+        calls["n"] += 1
+        if calls["n"] == 60:
+            raise ZeroDivisionError("a bug")
+        cmd = real(self)
+        kick = np.array([0.0, 0.0, -1.0 if calls["n"] % 2 else 1.0])  # the last one: up
+        return dataclasses.replace(cmd, r_v=cmd.r_v + kick)
+
+    monkeypatch.setattr(Tracker, "command", command)
+    truth = tmp_path / "truth.csv"
+    with own_sitl(39, "--truth-log", str(truth)) as sitl:
+        with pytest.raises(FlightEnded, match="commanded Hold") as ended:
+            await fly(flight(sitl, tmp_path))
+        await asyncio.sleep(9.0 / SPEED)  # 9 simulated s in Hold
+        mode, armed = sitl_mode(sitl)
+    assert ended.value.exit_code == 6
+    assert (mode, armed) == (FlightMode.AUTO_LOITER, True)
+    height = -load_truth_csv(truth).truth[:, 2]  # m above the origin (home, on our SITL)
+    # the mission flies at 1 m; the flipping setpoints shake it by centimetres
+    assert height.max() < 1.3, height.max()
 
 
 async def test_a_denied_offboard_start_is_retried_then_lands(

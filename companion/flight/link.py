@@ -54,6 +54,13 @@ TAKEOFF_MODES = frozenset({"TAKEOFF", "HOLD"})
 # HEARTBEATs in a row that must show the take-off taken over: the armed flag and the mode come
 # from HEARTBEAT in two streams, and the first one after the request may be from before it
 TAKEN_OVER_BEATS = 2
+# wall s of setpoints at rest (here, zero velocity) before Hold or Land is commanded from
+# Offboard: PX4's Hold and Land take over from the last setpoint, its velocity and the
+# acceleration the controller made of it, and stop from there jerk-limited. After best's
+# correction fed forward (a velocity setpoint of 1 m/s up, flipping step to step) PX4 SIH's Hold
+# climbed 2.7 m on Ctrl-C (2026-12-18, docs/px4.md); MAVSDK re-sends the stored setpoint at
+# 20 Hz, so 0.3 s is six of them, as the brake before a mission's end action holds (BRAKED_S)
+REST_S = 0.3
 
 
 class LinkError(RuntimeError):
@@ -485,6 +492,11 @@ class FCLink:
         """The position+velocity setpoint, handed to MAVSDK in line: the setter only stores the
         target for MAVSDK's own sender (about 0.1 ms), while the asyncio wrapper's executor
         round trip added milliseconds of scheduling jitter to the setpoint period."""
+        self._store(r, r_v, yaw_deg)
+
+    def _store(self, r: Array, r_v: Array, yaw_deg: float = 0.0) -> None:
+        """The setpoint MAVSDK streams from now on (mission frame, m and m/s, NED); callable
+        from a thread as well (MAVSDK's synchronous plugin)."""
         if self._released:
             return
         assert self.offboard is not None
@@ -494,6 +506,26 @@ class FCLink:
         self.offboard._plugin.set_position_velocity_ned(
             PositionNedYaw(float(r[0]), float(r[1]), float(r[2]), yaw_deg),
             VelocityNedYaw(float(r_v[0]), float(r_v[1]), float(r_v[2]), yaw_deg))
+
+    def _store_rest(self) -> bool:
+        """Stream the vehicle's position at zero velocity (the last setpoint's position where
+        telemetry is stale or has none: a lost link), if offboard setpoints are being streamed;
+        whether it did."""
+        if self._released or not self.streamed or self.offboard is None:
+            return False
+        here = self.cells.position
+        fresh = time.monotonic() - self.cells.position_at < REST_S
+        r = here if fresh and np.isfinite(here).all() else self.last_setpoint
+        if not np.isfinite(r).all():
+            return False
+        self._store(np.array(r, dtype=float), np.zeros(3))
+        return True
+
+    async def come_to_rest(self) -> None:
+        """Before Hold or Land from Offboard: REST_S of setpoints at rest, so that the mode
+        takes over from a setpoint at rest, not from the last one's velocity (REST_S)."""
+        if self._store_rest():
+            await asyncio.sleep(REST_S)
 
     async def hold(self, request_timeout_s: float = 10.0) -> None:
         """Leave offboard for Hold (MAVSDK: stop the stream, then DO_SET_MODE Hold)."""
@@ -516,8 +548,12 @@ class FCLink:
 
     def hold_from_thread(self) -> None:
         """Hold, callable from a thread while the event loop may be blocked (the watchdog's
-        path): the asyncio plugin wraps MAVSDK's synchronous one, which this calls directly."""
+        path): the asyncio plugin wraps MAVSDK's synchronous one, which this calls directly.
+        It comes to rest first (REST_S), as `Supervisor.end` does before its Hold; MAVSDK's own
+        thread streams the setpoint meanwhile."""
         assert self.offboard is not None
+        if self._store_rest():
+            time.sleep(REST_S)
         self.offboard._plugin.stop()
 
     def release_offboard(self) -> None:

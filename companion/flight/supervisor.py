@@ -178,6 +178,8 @@ class Supervisor:
             done = "streaming stopped, nothing commanded" if self.fc.streamed \
                 else "nothing commanded"
         else:
+            if commanded is None:  # Hold and Land take over from the last setpoint (REST_S)
+                await self.fc.come_to_rest()
             done = commanded or await self._command(ending.action)
         return self._record(kind, f"{reason}: {done}")
 

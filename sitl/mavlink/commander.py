@@ -18,7 +18,7 @@ from sitl.engine import Engine
 from sitl.engine.quat import yaw_of
 from sitl.mavlink.battery import CRITICAL, Battery
 from sitl.mavlink.modes import NEEDS_RC, FlightMode
-from sitl.mavlink.navigator import Hold, Land, Return, Setpoint, Takeoff, Task
+from sitl.mavlink.navigator import Brake, Hold, Land, Return, Setpoint, Takeoff, Task
 from sitl.mavlink.params import ParamTable
 
 log = logging.getLogger(__name__)
@@ -33,6 +33,8 @@ _OFFBOARD_LOSS_ACTIONS = {  # COM_OBL_RC_ACT; without RC the stick modes fall ba
     0: FlightMode.AUTO_RTL, 1: FlightMode.AUTO_RTL, 2: FlightMode.AUTO_RTL,
     3: FlightMode.AUTO_RTL, 4: FlightMode.AUTO_LAND, 5: FlightMode.AUTO_LOITER,
 }
+# the automatic modes that take over from an Offboard setpoint's motion (navigator.Brake)
+TAKEN_OVER = frozenset({FlightMode.AUTO_LOITER, FlightMode.AUTO_LAND, FlightMode.AUTO_RTL})
 _GEOFENCE_ACTIONS = {2: FlightMode.AUTO_LOITER, 3: FlightMode.AUTO_RTL, 5: FlightMode.AUTO_LAND}
 
 
@@ -62,6 +64,8 @@ class Commander:
         self.battery = Battery(params, engine.vehicle, engine.t)
         self.offboard: OffboardSetpoint | None = None
         self._task: Task | None = None
+        self._brake: Brake | None = None  # PX4's takeover from Offboard, braking to rest
+        self.yaw_hold = 0.0  # rad: the heading the automatic mode holds
         self._landed_for = 0.0
         self._armed_at = 0.0
         self._took_off = False
@@ -286,6 +290,11 @@ class Commander:
         if self._task is None:
             self._enter(FlightMode.AUTO_LOITER)
         assert self._task is not None
+        if self._brake is not None:
+            sp = self._brake.step(dt)
+            if self._brake.done:
+                self._brake = None
+            return Setpoint(sp.position, sp.velocity, sp.acceleration, yaw=self.yaw_hold)
         sp = self._task.step(t, self.engine.sensed_position[0], dt)
         if self._task.done and isinstance(self._task, Takeoff):
             self._enter(FlightMode.AUTO_LOITER, target=self._task.target)
@@ -311,6 +320,10 @@ class Commander:
                         self.params["MPC_LAND_SPEED"], self.params["MPC_Z_VEL_MAX_DN"], yaw)
 
         self._task = None
+        self._brake = self._takeover() if (
+            self.mode == FlightMode.OFFBOARD and mode in TAKEN_OVER and self.armed
+            and not self.landed) else None
+        self.yaw_hold = yaw
         if mode == FlightMode.AUTO_LOITER:
             self._task = Hold(target or p, yaw)
         elif mode == FlightMode.AUTO_TAKEOFF:
@@ -324,6 +337,25 @@ class Commander:
                                 self.params["NAV_ACC_RAD"], land(), yaw)
         self.mode = mode
         log.info("mode %s", mode.name)
+
+    def _takeover(self) -> Brake:
+        """PX4's trajectory reset to the last Offboard setpoint (navigator.Brake): its position
+        and velocity where given (else the vehicle's), and the acceleration the position
+        controller made of them, a = K_v (v_sp + K_p (p_sp - p) - v), within the limits."""
+        p = np.array(self._position())
+        v = np.array(self.engine.sensed_velocity[0], dtype=float)
+        sp = self.offboard.setpoint if self.offboard is not None else Setpoint()
+        p_sp, v_sp = np.array(sp.position), np.array(sp.velocity)
+        p_sp = np.where(np.isfinite(p_sp), p_sp, p)
+        v_sp = np.where(np.isfinite(v_sp), v_sp, 0.0)
+        g = self.engine.fc.gains
+        k_p = np.array([g.pos_p_xy, g.pos_p_xy, g.pos_p_z])
+        k_v = np.array([g.vel_p_xy, g.vel_p_xy, g.vel_p_z])
+        a = k_v * (v_sp + k_p * (p_sp - p) - v)
+        acc_xy, up, down = (self.params[n] for n in ("MPC_ACC_HOR", "MPC_ACC_UP_MAX",
+                                                     "MPC_ACC_DOWN_MAX"))
+        a = np.clip(a, [-acc_xy, -acc_xy, -up], [acc_xy, acc_xy, down])
+        return Brake(p_sp, v_sp, a, self.params["MPC_JERK_AUTO"], acc_xy, up, down)
 
     def _offboard_lost(self) -> None:
         action = int(self.params["COM_OBL_RC_ACT"])

@@ -34,6 +34,46 @@ def _tuple(v: Vec) -> tuple[float, float, float]:
 
 
 @dataclass
+class Brake:
+    """PX4's takeover of an automatic mode from Offboard, up to rest.
+
+    FlightTaskAuto::activate resets its jerk-limited trajectory to the last setpoint: the
+    position and velocity sent and the acceleration the position controller made of them; from
+    there it brakes, per axis at MPC_JERK_AUTO within MPC_ACC_HOR, MPC_ACC_UP_MAX and
+    MPC_ACC_DOWN_MAX, and only then flies to the mode's own target. Measured on PX4 SIH
+    (2026-12-18, docs/px4.md): Hold entered after a setpoint of 1 m/s upwards went on up to
+    2.0 m/s and rose 2.8 m above it before it turned back; with a = -3 m/s^2 at the switch this
+    braking gives 2.1 m/s and 2.7 m.
+    """
+
+    p: Vec  # m, NED: the trajectory's state, from the last setpoint on
+    v: Vec  # m/s
+    a: Vec  # m/s^2
+    jerk: float  # m/s^3
+    acc_xy: float  # m/s^2, each horizontal axis
+    acc_up: float
+    acc_down: float
+    done: bool = False
+
+    def step(self, dt: float) -> Setpoint:
+        """The trajectory `dt` s on; done once every axis is at rest."""
+        up = np.array([self.acc_xy, self.acc_xy, self.acc_up])  # limits on -a (NED)
+        down = np.array([self.acc_xy, self.acc_xy, self.acc_down])  # and on +a
+        # the acceleration that brings v to rest as the jerk limit ramps it to zero
+        limit = np.where(self.v > 0, up, down)
+        stop = -np.sign(self.v) * np.minimum(limit, np.sqrt(2.0 * self.jerk * np.abs(self.v)))
+        self.a = self.a + np.clip(stop - self.a, -self.jerk * dt, self.jerk * dt)
+        self.a = np.clip(self.a, -up, down)
+        v_next = self.v + self.a * dt
+        crossed = np.sign(v_next) != np.sign(self.v)  # rest reached within the step
+        self.p = self.p + 0.5 * (self.v + np.where(crossed, 0.0, v_next)) * dt
+        self.v = np.where(crossed, 0.0, v_next)
+        self.a = np.where(crossed & (np.abs(self.a) <= self.jerk * dt * 2), 0.0, self.a)
+        self.done = bool((self.v == 0.0).all() and (np.abs(self.a) <= self.jerk * dt * 2).all())
+        return Setpoint(_tuple(self.p), _tuple(self.v), _tuple(self.a))
+
+
+@dataclass
 class Hold:
     """AUTO_LOITER: stay at the point where the mode was entered."""
 
