@@ -61,6 +61,7 @@ TAKEN_OVER_BEATS = 2
 # climbed 2.7 m on Ctrl-C (2026-12-18, docs/px4.md); MAVSDK re-sends the stored setpoint at
 # 20 Hz, so 0.3 s is six of them, as the brake before a mission's end action holds (BRAKED_S)
 REST_S = 0.3
+FRESH_S = 0.5  # wall s: telemetry older than this is a lost link's, not where the vehicle is
 
 
 class LinkError(RuntimeError):
@@ -514,7 +515,7 @@ class FCLink:
         if self._released or not self.streamed or self.offboard is None:
             return False
         here = self.cells.position
-        fresh = time.monotonic() - self.cells.position_at < REST_S
+        fresh = time.monotonic() - self.cells.position_at < FRESH_S
         r = here if fresh and np.isfinite(here).all() else self.last_setpoint
         if not np.isfinite(r).all():
             return False
