@@ -9,19 +9,13 @@ comparison's two halves are both exercised.
 
 from __future__ import annotations
 
-import signal
-import subprocess
-import sys
-import threading
-import time
 from pathlib import Path
 
-import numpy as np
 import pytest
 
 from companion.evaluation.px4compare import PHANTOM_M, compare, table
-from companion.evaluation.ulog_truth import newest_ulog, ulog_topics
-from companion.flight.px4sih import RTK_GNSS, GroundStation, Px4Sih, find_px4_sih
+from companion.evaluation.px4hold import fly_ctrl_c, hold_score
+from companion.flight.px4sih import find_px4_sih
 from companion.learning.dataset import DatasetError
 from companion.learning.logdata import dataset_from_logs
 
@@ -29,7 +23,6 @@ pytestmark = pytest.mark.mavlink
 ROOT = Path(__file__).resolve().parents[1]
 SLALOM = ROOT / "missions" / "paper-slalom.yaml"
 WEAK_ROTOR = "rotor 3 at 70 %, set before take-off"
-NAV_OFFBOARD, NAV_LOITER, ARMED = 14, 4, 2  # PX4's vehicle_status nav_state, arming_state
 
 
 @pytest.mark.serial  # PX4 SIH flies in real time: alone, not beside another worker's flights
@@ -87,56 +80,23 @@ def test_ctrl_c_mid_mission_on_px4_holds_where_it_was(tmp_path: Path) -> None:
     set mid-flight, CA_ROTOR2_CT), SIGTERM 3 s into the mission: the companion comes to rest,
     commands Hold and exits 143; PX4 shows Hold, armed, to the end of the log, and on the ULog's
     truth the vehicle rises at most 0.5 m after the Hold began. PX4's Hold takes over from the
-    last setpoint's motion: before the rest it climbed 2.7 m once in 5 flights (0.1-0.8 m in
-    the others), after it 0.0-0.2 m in 6 (docs/px4.md)."""
+    last setpoint's motion: before the rest it rose 2.7 m once in 8 flights (0.1-0.8 m in
+    the others), after it 0.0-0.2 m in 9 (docs/px4.md, scripts/px4-ctrl-c)."""
     script = find_px4_sih()
     if script is None:
         pytest.skip("PX4 SIH not found: set PX4_SIH to the px4-sih script (../shared/px4-sih/)")
     why = ""
     for attempt in range(3):  # about 1 boot in 5 is a phantom take-off (the truth never rose)
-        work = tmp_path / str(attempt)
-        px4 = Px4Sih(script, 9, work / "px4-sih")
-        px4.start(fresh=True)
-        try:
-            with GroundStation(px4.gcs_port, px4.system_id) as gcs:
-                gcs.set(dict(RTK_GNSS))
-                fault = {"CA_ROTOR2_CT": gcs.get("CA_ROTOR2_CT") / 0.7}
-                proc = subprocess.Popen(
-                    [sys.executable, "-m", "companion", "fly", str(SLALOM), "--url",
-                     px4.mavsdk_url, "--fc", "px4", "--method", "best", "--estimate", "vision",
-                     "--log", str(work / "log"), "--corridor-m", "2"],
-                    stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
-                assert proc.stdout is not None
-                output = []
-                for line in proc.stdout:
-                    output.append(line)
-                    if line.startswith("companion: flying"):
-                        gcs.set(fault)
-                        threading.Timer(3.0, proc.send_signal, (signal.SIGTERM,)).start()
-                code = proc.wait(timeout=60)
-                time.sleep(6.0)  # PX4 in Hold
-        finally:
-            px4.stop()
-        topics = ulog_topics(newest_ulog(px4.log_dir),
-                             ["vehicle_status", "vehicle_local_position_groundtruth"])
-        truth = topics["vehicle_local_position_groundtruth"]
-        t_truth, z = truth["timestamp"] / 1e6, truth["z"]
-        if z.min() > -PHANTOM_M:
-            why = f"a phantom take-off: the truth rose {-z.min():.2f} m"
+        flight = fly_ctrl_c(script, 9, tmp_path / str(attempt))
+        score = hold_score(flight.ulog)
+        if score is not None and score.top_m < PHANTOM_M:
+            why = f"a phantom take-off: the truth rose {score.top_m:.2f} m"
             continue
-        assert code == 143, "".join(output[-8:])
-        assert "stopped by a signal mid-flight: commanded Hold" in "".join(output)
-        status = topics["vehicle_status"]
-        t_status, nav = status["timestamp"] / 1e6, status["nav_state"]
-        offboard = np.flatnonzero(nav == NAV_OFFBOARD)
-        assert len(offboard), "never in Offboard"
-        after = slice(offboard[-1] + 1, None)
-        assert len(nav[after]), "the log ends in Offboard"
-        assert (nav[after] == NAV_LOITER).all(), nav[after]
-        assert (status["arming_state"][after] == ARMED).all()
-        held = t_truth >= t_status[offboard[-1] + 1]
-        rose = z[held][0] - z[held].min()
-        print(f"rose {rose:.2f} m in Hold (at {-z[held][0]:.2f} m)")
-        assert rose < 0.5, rose
+        assert flight.exit_code == 143, flight.output[-800:]
+        assert "stopped by a signal mid-flight: commanded Hold" in flight.output
+        assert score is not None, "never in Offboard, or the log ends in it"
+        print(score)
+        assert score.held  # Hold and armed to the end of the log
+        assert score.rose_m < 0.5, score
         return
     pytest.fail(f"3 boots, none believed ({why})")
