@@ -21,13 +21,14 @@ from pathlib import Path
 import numpy as np
 import numpy.typing as npt
 
+from companion.evaluation.px4compare import CONDITIONS
 from companion.evaluation.ulog_truth import newest_ulog, ulog_topics
 from companion.flight.px4sih import RTK_GNSS, GroundStation, Px4Sih
 
 Array = npt.NDArray[np.float64]
 NAV_OFFBOARD, NAV_LOITER, ARMED = 14, 4, 2  # PX4's vehicle_status nav_state, arming_state
 HELD_S = 6.0  # s of Hold scored (and flown before PX4 is stopped)
-ROTOR_EFFICIENCY = 0.7  # rotor 3 at 70 %: CA_ROTOR2_CT scaled by 1 / 0.7
+FAULT = CONDITIONS["rotor 3 at 70 %, from the mission's start"]  # px4-compare's, as PX4 sets it
 SETTLE_SCORED_S = (3.0, 9.0)  # s after Offboard began: the settle at the mission's start
 
 
@@ -64,7 +65,7 @@ def fly_ctrl_c(script: Path, instance: int, work: Path, method: str = "best",
     try:
         with GroundStation(px4.gcs_port, px4.system_id) as gcs:
             gcs.set(dict(RTK_GNSS))
-            fault = {"CA_ROTOR2_CT": gcs.get("CA_ROTOR2_CT") / ROTOR_EFFICIENCY}
+            fault = FAULT.params("px4-rtk", gcs.get)
             mission = Path(__file__).resolve().parents[2] / "missions" / "paper-slalom.yaml"
             proc = subprocess.Popen(
                 [sys.executable, "-m", "companion", "fly", str(mission), "--url",

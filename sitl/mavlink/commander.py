@@ -65,7 +65,6 @@ class Commander:
         self.offboard: OffboardSetpoint | None = None
         self._task: Task | None = None
         self._brake: Brake | None = None  # PX4's takeover from Offboard, braking to rest
-        self.yaw_hold = 0.0  # rad: the heading the automatic mode holds
         self._landed_for = 0.0
         self._armed_at = 0.0
         self._took_off = False
@@ -294,7 +293,7 @@ class Commander:
             sp = self._brake.step(dt)
             if self._brake.done:
                 self._brake = None
-            return Setpoint(sp.position, sp.velocity, sp.acceleration, yaw=self.yaw_hold)
+            return Setpoint(sp.position, sp.velocity, sp.acceleration, yaw=self._task.yaw)
         sp = self._task.step(t, self.engine.sensed_position[0], dt)
         if self._task.done and isinstance(self._task, Takeoff):
             self._enter(FlightMode.AUTO_LOITER, target=self._task.target)
@@ -323,7 +322,6 @@ class Commander:
         self._brake = self._takeover() if (
             self.mode == FlightMode.OFFBOARD and mode in TAKEN_OVER and self.armed
             and not self.landed) else None
-        self.yaw_hold = yaw
         if mode == FlightMode.AUTO_LOITER:
             self._task = Hold(target or p, yaw)
         elif mode == FlightMode.AUTO_TAKEOFF:

@@ -43,7 +43,8 @@ class Brake:
     MPC_ACC_DOWN_MAX, and only then flies to the mode's own target. Measured on PX4 SIH
     (2026-12-18, docs/px4.md): Hold entered after a setpoint of 1 m/s upwards went on up to
     2.0 m/s and rose 2.8 m above it before it turned back; with a = -3 m/s^2 at the switch this
-    braking gives 2.1 m/s and 2.7 m.
+    braking gives 2.1 m/s and 2.7 m. An axis taken over at rest stays at rest while its
+    acceleration ramps out (a simplification: PX4's would move it a little).
     """
 
     p: Vec  # m, NED: the trajectory's state, from the last setpoint on
