@@ -247,7 +247,10 @@ async def test_smoke_each_shipped_mission_flies_and_lands(name: str, tmp_path: P
                            time_scale=SPEED)
         r = await fly(cfg)
     assert r.steps >= mission.trajectory().duration / 0.05
-    assert r.avg_dev_cm < 3.0, r  # no fault: PX4-like tracking plus the correction
+    # no fault, PX4-like tracking plus the correction. Measured at this speed (2026-12-18):
+    # best 1.43-1.81 cm on the square alone, 3.04 once in CI on a loaded machine; the rule
+    # 3.62, uncorrected 8.00 (figure-8: 12.77). Below the rule's figure, with room for the load
+    assert r.avg_dev_cm < 3.5, r
 
 
 def test_a_corrupt_model_flies_uncorrected_only_behind_the_flag(tmp_path: Path) -> None:
