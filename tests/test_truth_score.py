@@ -6,6 +6,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from companion.evaluation.px4compare import Flight, table
 from companion.evaluation.ulog_truth import UlogTrack, score_on_truth
 from companion.trajectory import through
 
@@ -29,3 +30,27 @@ def test_the_home_estimates_error_is_in_the_users_score_not_the_evaluators() -> 
     assert score.align_rms_cm < 0.01
     assert score.avg_dev_cm < 0.01
     assert score.avg_dev_from_home_cm == pytest.approx(2.0, abs=0.01)
+
+
+def test_an_estimate_that_moves_in_flight_is_the_floor_the_table_shows() -> None:
+    """EKF2's error on PX4 SIH changes between rest and flight (docs/px4.md: 10 cm 3-D on the
+    slalom): right at rest, 3 cm sideways in flight. The companion flies its estimate exactly
+    onto the path, so the truth is 3 cm off it, and the estimate's own error, which the table
+    shows beside the truth, is the same 3 cm: the floor no companion on that estimate goes under."""
+    line = through([[0, 0, -1], [5, 0, -1]], durations=[5.0], start_velocity=[1, 0, 0],
+                   end_velocity=[1, 0, 0])
+    t = np.arange(0.0, 15.0, 0.01)
+    flying = t >= 5.0
+    error = np.where(flying[:, None], [0.0, 0.03, 0.0], 0.0)
+    est = np.where(flying[:, None], line.position(np.clip(t - 5.0, 0.0, line.duration)), 0.0)
+    track = UlogTrack(t_est=t, est=est, t_truth=t, truth=est - error)
+    clock = 5.0 + np.arange(0.0, line.duration, 0.05)
+    p = np.array([np.interp(clock, t, est[:, i]) for i in range(3)]).T
+    score = score_on_truth(track, line, clock, p, np.zeros(3))
+    assert score.avg_dev_cm == pytest.approx(3.0, abs=0.05)
+    assert score.est_error_p50_cm == pytest.approx(3.0, abs=0.05)
+    flight = Flight("px4-rtk", "no fault", "best", score, 0.0, 0.0, 0, 0.0)
+    header, _, row = table([flight], ["px4-rtk"]).splitlines()
+    cells = dict(zip(header.split("|"), row.split("|"), strict=True))
+    assert cells[" px4-rtk est error p50 "].strip() == "3.0"
+    assert cells[" px4-rtk truth avg / max "].strip().startswith("3.0 /")

@@ -262,7 +262,8 @@ def _believed(ap: Autopilot, condition: Condition, method: str, mission: Path, w
         flight = Flight(ap.kind, condition.name, method, truth, est, est_max, relearns, home_z)
         say(f"{ap.kind} / {condition.name} / {method}: truth {truth.avg_dev_cm:.1f} / "
             f"{truth.max_dev_cm:.1f} cm (from the estimated home {truth.avg_dev_from_home_cm:.1f}"
-            f"), estimate {est:.1f} / {est_max:.1f} cm, {relearns} "
+            f"), estimate {est:.1f} / {est_max:.1f} cm (its own error p50 "
+            f"{truth.est_error_p50_cm:.1f}), {relearns} "
             f"relearns, home z {home_z:+.2f} m")
         return flight
     say(f"{ap.kind} / {condition.name} / {method}: {TRIES} flights not believed (last: {why})")
@@ -271,15 +272,20 @@ def _believed(ap: Autopilot, condition: Condition, method: str, mission: Path, w
                   nan, nan, 0, nan, failed=why)
 
 
+COLUMNS = 5  # per autopilot in the table
+
+
 def table(flights: Sequence[Flight], autopilots: Sequence[str]) -> str:
     """Markdown: per condition and method, per autopilot, the median over runs of the truth's
     average / max deviation (cm), the truth's average from the estimated home (the evaluator's
-    frame, companion/evaluation/ulog_truth.py TruthScore), the estimate's average (cm) and the
-    relearns."""
+    frame, companion/evaluation/ulog_truth.py TruthScore), the estimate's average (cm), the
+    estimate's own error (the median over the mission of |estimate - truth|, both from home, cm:
+    what no companion flying on the estimate sees, so about a floor under the truth's figures)
+    and the relearns."""
     head = "| condition | method | " + " | ".join(
-        f"{a} truth avg / max | {a} truth from est. home avg | {a} est avg | {a} relearns"
-        for a in autopilots) + " |"
-    lines = [head, "|" + "---|" * (2 + 4 * len(autopilots))]
+        f"{a} truth avg / max | {a} truth from est. home avg | {a} est avg | "
+        f"{a} est error p50 | {a} relearns" for a in autopilots) + " |"
+    lines = [head, "|" + "---|" * (2 + COLUMNS * len(autopilots))]
     keys = dict.fromkeys((f.condition, f.method) for f in flights)
     for cond, method in keys:
         cells = []
@@ -287,13 +293,14 @@ def table(flights: Sequence[Flight], autopilots: Sequence[str]) -> str:
             cell = [f for f in flights if (f.condition, f.method, f.autopilot) == (cond, method, a)]
             got = [f for f in cell if not f.failed]
             if not got:
-                cells += ["failed: " + cell[0].failed[:60] if cell else "", "", "", ""]
+                cells += ["failed: " + cell[0].failed[:60] if cell else ""] + [""] * (COLUMNS - 1)
                 continue
             med = statistics.median
             cells += [f"{med(f.truth.avg_dev_cm for f in got):.1f} / "
                       f"{med(f.truth.max_dev_cm for f in got):.1f}",
                       f"{med(f.truth.avg_dev_from_home_cm for f in got):.1f}",
                       f"{med(f.est_avg_dev_cm for f in got):.1f}",
+                      f"{med(f.truth.est_error_p50_cm for f in got):.1f}",
                       f"{med(f.relearns for f in got):g}"]
         lines.append(f"| {cond} | {method} | " + " | ".join(cells) + " |")
     return "\n".join(lines)
