@@ -60,6 +60,8 @@ def test_px4_compare_tells_the_companion_what_each_autopilot_estimates(tmp_path:
     assert told("sitl", "--estimate", "vision") == "vision"  # the live check's SITL
     assert told("sitl", "--estimate", "mocap@50ms") == "mocap"
     assert told("sitl", "--estimate", "my-profile.yaml") == "ideal"  # no gains tuned for it
+    # PX4 SIH's EKF2 as measured, standing in for px4-rtk: px4-rtk's gains
+    assert told("sitl", "--estimate", "px4-sih") == told("px4-rtk")
 
 
 def test_px4_compare_draws_another_estimate_for_each_run(tmp_path: Path) -> None:

@@ -75,6 +75,9 @@ AUTOPILOTS = ("px4-stock", "px4-rtk", "sitl")
 # (`fly --estimate`): EKF2 on PX4's stock GNSS, EKF2 on RTK-grade GNSS (about a centimetre,
 # correlated: `vision`), our SITL (the truth unless --sitl-args gives it an --estimate)
 ESTIMATE_OF = {"px4-stock": "gnss", "px4-rtk": "vision", "sitl": "ideal"}
+# our SITL's profiles that stand in for an autopilot's estimate fly that autopilot's gains
+# (params/estimates/px4-sih.yaml: EKF2 as measured on PX4 SIH with the RTK-grade set)
+STANDS_FOR = {"px4-sih": "px4-rtk"}
 FLY_ESTIMATES = ("ideal", "mocap", "vision", "gnss")  # what `fly --estimate` takes
 METHODS = METHOD_CHOICES
 
@@ -109,10 +112,13 @@ class Autopilot:
     @property
     def estimate(self) -> str:
         """The estimate the companion is told it flies on: our SITL's `--estimate PROFILE`
-        (its profile name, a delay suffix dropped; a profile file: ideal), else the kind's."""
+        (its profile name, a delay suffix dropped; one that stands for an autopilot's: that
+        autopilot's; a profile file: ideal), else the kind's."""
         args = list(self.sitl_args)
         if self.kind == "sitl" and "--estimate" in args[:-1]:
             name = args[args.index("--estimate") + 1].split("@", 1)[0]
+            if name in STANDS_FOR:
+                return ESTIMATE_OF[STANDS_FOR[name]]
             return name if name in FLY_ESTIMATES else "ideal"
         return ESTIMATE_OF[self.kind]
 
