@@ -3,7 +3,11 @@
 # truth while airborne, 27-32 s each; docs/px4.md "EKF2 on PX4 SIH as an estimate profile"):
 # the estimate our SITL flies on when it stands in for PX4 SIH. Position and velocity errors
 # are several times those of `vision` and faster; they stand for this simulator's estimator,
-# not for a real RTK vehicle's (see vision for that).
+# not for a real RTK vehicle's (see vision for that). Made by `scripts/px4-estimate-fit`.
+# EKF2's errors are smoother than the first-order processes modelled here: about a 0.2 s mean its
+# position error varies by 0.6 mm, where a first-order process of this sigma and time constant
+# varies by 7.7 mm (velocity: 1.0 against 1.8 cm/s). The profile's step-to-step position noise
+# is therefore harsher than PX4 SIH's.
 name: px4-sih
 description: EKF2 on PX4 SIH, RTK-grade set (measured; 5 cm and 11 cm/s, correlated over about 1.5 s)
 period_s:               {value: 0.01,   unit: s,   source: "EKF2's filter update period (EKF2_PREDICT_US 10 ms)"}
