@@ -41,7 +41,7 @@ SIM_WIND_N:       {type: float, default: 0.0,  min: -25.0, max: 25.0, unit: m/s,
 SIM_WIND_E:       {type: float, default: 0.0,  min: -25.0, max: 25.0, unit: m/s, description: "Mean wind towards east"}
 SIM_WIND_D:       {type: float, default: 0.0,  min: -10.0, max: 10.0, unit: m/s, description: "Mean wind downwards"}
 SIM_WIND_GUST:    {type: float, default: 0.0,  min: 0.0,  max: 10.0, unit: m/s,  description: "RMS gust speed per horizontal axis"}
-SIM_EST_PROF:     {type: int,   default: 0,    min: 0,    max: 3,    unit: "",    description: "Estimate profile (params/estimates, sorted, ideal first: 0 ideal, 1 gnss, 2 mocap, 3 vision)"}
+SIM_EST_PROF:     {type: int,   default: 0,    min: 0,    max: 4,    unit: "",    description: "Estimate profile (params/estimates: 0 ideal, 1 gnss, 2 mocap, 3 vision, 4 px4-sih)"}
 SIM_EST_DELAY:    {type: float, default: 0.0,  min: 0.0,  max: 0.5,  unit: s,    description: "Output delay of the published estimate (telemetry time stamps say when it was valid)"}
 SIM_EST_BIAS_N:   {type: float, default: 0.0,  min: -10.0, max: 10.0, unit: m,   description: "Bias of the position estimate, north"}
 SIM_EST_BIAS_E:   {type: float, default: 0.0,  min: -10.0, max: 10.0, unit: m,   description: "Bias of the position estimate, east"}

@@ -144,9 +144,15 @@ def load_estimate(name_or_path: str | Path = "ideal") -> EstimateProfile:
                            str(doc.data.get("description", "")))
 
 
+# SIM_EST_PROF's indices (params/mavlink.yaml): the first four in this order, as they shipped;
+# a profile added later takes the next index, so that a value set before keeps its profile
+INDEXED_FIRST = ("ideal", "gnss", "mocap", "vision")
+
+
 def shipped_estimates() -> list[str]:
     names = sorted(p.stem for p in (params_dir() / "estimates").glob("*.yaml"))
-    return sorted(names, key=lambda n: n != "ideal")  # ideal first
+    first = [n for n in INDEXED_FIRST if n in names]
+    return first + [n for n in names if n not in INDEXED_FIRST]
 
 
 def parse_estimate(spec: str) -> EstimateProfile:

@@ -163,8 +163,8 @@ def test_estimate_bias_moves_the_vehicle_not_the_estimate() -> None:
 
 
 def test_profiles_ship_with_sources_and_bad_ones_name_the_key(tmp_path: Path) -> None:
-    assert shipped_estimates()[0] == "ideal"
-    assert {"mocap", "vision", "gnss"} <= set(shipped_estimates())
+    # SIM_EST_PROF's indices stay as they shipped; a profile added later takes the next one
+    assert shipped_estimates() == ["ideal", "gnss", "mocap", "vision", "px4-sih"]
     assert parse_estimate("vision@50ms").delay_s == pytest.approx(0.05)
     assert load_estimate("ideal").ideal
     text = (load_estimate.__globals__["params_dir"]() / "estimates" / "vision.yaml").read_text()

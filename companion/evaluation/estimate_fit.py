@@ -5,14 +5,18 @@ part of a flight: the error's correlated part (its rms, and the lag at which its
 autocorrelation falls to 1/e: the Gauss-Markov sigma and time constant of
 params/estimates/*.yaml) and its white part (the rest about a 0.2 s running mean). Position
 errors are taken from the error at arming, which is the estimator's origin error (`origin_sigma`
-stands for that). A record of tens of seconds underestimates a long correlation time.
+stands for that); a stationary process's difference from its value at one instant has sqrt(2)
+its sigma, so the position groups' sigma is that rms over sqrt(2): our SITL's estimate, whose
+errors are stationary, then moves as far from its value at arming as EKF2's did. A record of
+tens of seconds underestimates a long correlation time.
 `scripts/px4-estimate-fit` prints these per flight and as a profile's values; it made
 params/estimates/px4-sih.yaml. Offline stage: needs pyulog (`pip install '.[px4]'`).
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+import math
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
@@ -29,7 +33,8 @@ GROUPS = ("position_xy", "position_z", "velocity_xy", "velocity_z", "attitude")
 
 @dataclass(frozen=True)
 class GroupFit:
-    gm_sigma: float  # rms of the correlated part, the group's unit (m, m/s, rad)
+    gm_sigma: float  # rms of the correlated part, the group's unit (m, m/s, rad); fit_ulog's
+    # position groups: as a stationary process's sigma (see above)
     gm_tau_s: float  # 1/e lag of its autocorrelation, s (NaN: it never fell to 1/e)
     white: float  # sigma of the rest
 
@@ -99,4 +104,7 @@ def fit_ulog(path: Path) -> dict[str, GroupFit]:
                       q_true / np.linalg.norm(q_true, axis=1)[:, None])
     parts = {"position_xy": pos[:, :2], "position_z": pos[:, 2:], "velocity_xy": vel[:, :2],
              "velocity_z": vel[:, 2:], "attitude": att[:, :2]}  # tilt: yaw is not modelled apart
-    return {g: fit_group(parts[g][airborne]) for g in GROUPS}
+    fits = {g: fit_group(parts[g][airborne]) for g in GROUPS}
+    for g in ("position_xy", "position_z"):  # measured from arming: the stationary sigma
+        fits[g] = replace(fits[g], gm_sigma=fits[g].gm_sigma / math.sqrt(2.0))
+    return fits

@@ -6,16 +6,16 @@
 # not for a real RTK vehicle's (see vision for that). Made by `scripts/px4-estimate-fit`.
 # EKF2's errors are smoother than the first-order processes modelled here: about a 0.2 s mean its
 # position error varies by 0.6 mm, where a first-order process of this sigma and time constant
-# varies by 7.7 mm (velocity: 1.0 against 1.8 cm/s). The profile's step-to-step position noise
+# varies by 5.6 mm (velocity: 1.0 against 1.8 cm/s). The profile's step-to-step position noise
 # is therefore harsher than PX4 SIH's.
 name: px4-sih
-description: EKF2 on PX4 SIH, RTK-grade set (measured; 5 cm and 11 cm/s, correlated over about 1.5 s)
+description: EKF2 on PX4 SIH, RTK-grade set (measured; 4-5 cm and 9-12 cm/s, correlated over about 1.5 s)
 period_s:               {value: 0.01,   unit: s,   source: "EKF2's filter update period (EKF2_PREDICT_US 10 ms)"}
 delay_s:                {value: 0.0,    unit: s,   source: "add latency as profile@delay"}
-position_xy_gm_sigma:   {value: 0.05,   unit: m,   source: "measured: rms 4.8-5.5 cm over 6 flights, from the error at arming"}
+position_xy_gm_sigma:   {value: 0.036,  unit: m,   source: "measured: rms 4.8-5.5 cm over 6 flights from the error at arming (median 5.1), over sqrt(2): the stationary sigma whose difference from arming is that"}
 position_xy_gm_tau:     {value: 1.4,    unit: s,   source: "measured: 1/e of the autocorrelation, 1.2-1.5 s (30 s records: a low estimate)"}
 position_xy_white:      {value: 0.0006, unit: m,   source: "measured: 0.6 mm about a 0.2 s running mean"}
-position_z_gm_sigma:    {value: 0.07,   unit: m,   source: "measured: rms 4.7-10.5 cm (median 7.1), from the error at arming"}
+position_z_gm_sigma:    {value: 0.051,  unit: m,   source: "measured: rms 4.7-10.5 cm from the error at arming (median 7.2), over sqrt(2), as horizontal"}
 position_z_gm_tau:      {value: 1.7,    unit: s,   source: "measured: 1.3-1.9 s (5.8 once)"}
 position_z_white:       {value: 0.0006, unit: m,   source: "measured: 0.6 mm"}
 velocity_xy_gm_sigma:   {value: 0.115,  unit: m/s, source: "measured: rms 10.8-12.2 cm/s"}

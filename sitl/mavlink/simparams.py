@@ -90,7 +90,7 @@ def _channel_hook(params: ParamTable, engine: Engine, p: ChannelParam) -> Callab
 
 
 class EstimateSwitch:
-    """SIM_EST_PROF (a shipped profile's index, params/estimates sorted) and SIM_EST_DELAY (s):
+    """SIM_EST_PROF (a shipped profile's index, in shipped_estimates() order) and SIM_EST_DELAY (s):
     a change switches the estimator at once, its noise stream continuing from the same seed."""
 
     def __init__(self, params: ParamTable, engine: Engine, seed: int, announce: Emit) -> None:
