@@ -75,14 +75,23 @@ class EstimateProfile:
             p[L.EP_GM_SIGMA + j], p[L.EP_GM_TAU + j], p[L.EP_WHITE + j] = (g.gm_sigma, g.gm_tau_s,
                                                                          g.white)
             p[L.EP_PHI + j], p[L.EP_DRIVE + j] = decay(g, self.period_s)
-        rng = np.random.default_rng([seed, 0x0E57])
-        h, v = self.origin_sigma_m
-        p[L.EP_ORIGIN:L.EP_ORIGIN + 3] = rng.normal(0.0, 1.0, 3) * (h, h, v)
+        rng, p[L.EP_ORIGIN:L.EP_ORIGIN + 3] = self._first_fix(seed)
         p[L.EP_OFFSET:L.EP_OFFSET + 3] = self.offset_m
         p[L.EP_PERIOD] = self.period_s
         p[L.EP_DELAY] = round(self.delay_s / physics_dt)
         p[L.EP_SEED] = float(int(rng.integers(1, 2**52)))
         return p
+
+    def origin(self, seed: int) -> Array:
+        """(3,) m, NED: where the local origin lies from the true one, drawn from `seed` (the
+        estimate's first fix); the truth in the local frame is the true position plus this."""
+        return self._first_fix(seed)[1]
+
+    def _first_fix(self, seed: int) -> tuple[np.random.Generator, Array]:
+        """The origin's draw, and the generator the row's noise seed is drawn from after it."""
+        rng = np.random.default_rng([seed, 0x0E57])
+        h, v = self.origin_sigma_m
+        return rng, np.asarray(rng.normal(0.0, 1.0, 3) * (h, h, v))
 
     def initial_errors(self, seed: int) -> Array:
         """The Gauss-Markov parts drawn from their stationary distribution: the estimator has run

@@ -5,6 +5,7 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from companion.config import load_tracker_config, load_tuned_gains
@@ -60,3 +61,23 @@ def test_latency_compensation_keeps_best_on_the_path() -> None:
     assert compensated < 0.5 * late
     assert compensated < 2.0 * fresh + 0.5
     assert fresh == pytest.approx(_best("mocap", "ignore"))  # nothing to compensate: the same
+
+
+def test_an_origin_offset_starts_the_vehicle_at_the_flight_start_in_its_own_frame() -> None:
+    """Under px4-sih (the first fix off by decimetres) the evaluator's vehicle starts where its
+    flight starts in its local frame, as a live flight does once it has flown there: the truth
+    scored at step 0 is the perturbed start itself. Before, it started at the true start, a
+    jump of the origin offset (up to 57 cm) off the path that the first seconds closed, the
+    same for every method (a 56.81 cm max in every row of one evaluation)."""
+    scenario = load_scenarios(None, names=["F1*-slalom"])[0]
+    cfg = load_tracker_config()
+    variant = load_variants()["baseline"]
+    estimate = parse_estimate("px4-sih")
+    flight = scenario_flight(scenario)
+    runs = fly_variants(flight, "px4", [(variant, variant_method(variant, cfg, "px4"))], cfg=cfg,
+                        models=Models(), runs=3, estimate=estimate)
+    origins = [estimate.origin(i) for i in range(3)]  # fly_variants' estimate seeds, seed 0
+    assert max(float(np.linalg.norm(o)) for o in origins) > 0.2  # the case is there
+    start = flight.trajectory.position(0.0)
+    for run in runs:
+        assert np.linalg.norm(run.p[0] - start) < 0.005  # the 1 mm perturbation, not the origin
