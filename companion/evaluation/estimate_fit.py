@@ -23,6 +23,7 @@ import numpy as np
 import numpy.typing as npt
 
 from companion.evaluation.ulog_truth import ulog_topics
+from sitl.engine.quat import qmul
 
 Array = npt.NDArray[np.float64]
 DT_S = 0.01  # s: the common grid the topics are resampled on (EKF2's output period)
@@ -67,11 +68,8 @@ def fit_group(err: Array, dt: float = DT_S) -> GroupFit:
 
 def _quat_error(q_est: Array, q_true: Array) -> Array:
     """(N, 3) rad: the small rotation from the true attitude to the estimate (body frame)."""
-    w1, x1, y1, z1 = (q_true * np.array([1.0, -1.0, -1.0, -1.0])).T
-    w2, x2, y2, z2 = q_est.T
-    e = np.stack([w1 * w2 - x1 * x2 - y1 * y2 - z1 * z2, w1 * x2 + x1 * w2 + y1 * z2 - z1 * y2,
-                  w1 * y2 - x1 * z2 + y1 * w2 + z1 * x2, w1 * z2 + x1 * y2 - y1 * x2 + z1 * w2],
-                 axis=1)
+    w, x, y, z = q_true.T
+    e = np.stack(qmul(w, -x, -y, -z, *q_est.T), axis=1)  # the engine's product, on arrays
     return np.asarray(2.0 * e[:, 1:] * np.sign(e[:, :1]))
 
 

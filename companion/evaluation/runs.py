@@ -129,9 +129,8 @@ def fly_rows(specs: list[RowSpec], fc: str, *, cfg: TrackerConfig, models: Model
     # each vehicle starts at its flight's start in its own local frame, as a live flight does
     # once it has flown there: where a profile draws an origin offset (gnss, px4-sih), the true
     # start is the start less that offset (else the first seconds close a jump of the offset,
-    # up to half a metre, that no method causes)
-    start = np.array([s.start if s.estimate.ideal else s.start - s.estimate.origin(s.estimate_seed)
-                      for s in specs])
+    # up to half a metre, that no method causes; a profile without one draws zero)
+    start = np.array([s.start - s.estimate.origin(s.estimate_seed) for s in specs])
     engine: Engine = make_engine([s.flight.faults for s in specs], vehicle=vehicle, fc=fc,
                                  start=start)
     for row, s in enumerate(specs):
