@@ -22,6 +22,9 @@ gains:
     no_predictor@mocap@50ms: {kp: 1.0, ki: 0.1, kd: 0.5}   # 5.42 cm on the tuning set (defaults 5.42), tuned 2026-12-17
     best@vision@50ms: {kp: 0.5, ki: 0.1, kd: 0.0}   # 2.71 cm on the tuning set (defaults 2.76), tuned 2026-12-17
     no_predictor@vision@50ms: {kp: 1.0, ki: 0.1, kd: 0.5}   # 6.00 cm on the tuning set (defaults 6.00), tuned 2026-12-17
+    best@px4-sih: {kp: 0.5, ki: 0.1, kd: 0.0}   # 7.00 cm on the tuning set (defaults 7.04), tuned 2026-12-18
+    no_predictor@px4-sih: {kp: 1.0, ki: 0.1, kd: 0.25}   # 8.92 cm on the tuning set (defaults 8.98), tuned 2026-12-18
+    paper@px4-sih: {kp: 0.5, ki: 0.1, kd: 0.5}   # 14.62 cm on the tuning set (defaults 16.66), tuned 2026-12-18
   px4:
     paper: {kp: 2.0, ki: 0.1, kd: 0.25}   # 10.81 cm on the tuning set (defaults 11.99), tuned 2026-12-15
     no_predictor: {kp: 3.0, ki: 0.1, kd: 0.5}   # 7.61 cm on the tuning set (defaults 11.13)
@@ -38,3 +41,6 @@ gains:
     no_predictor@mocap@50ms: {kp: 3.0, ki: 0.1, kd: 0.5}   # 9.18 cm on the tuning set (defaults 11.82), tuned 2026-12-17
     best@vision@50ms: {kp: 3.0, ki: 0.5, kd: 0.5}   # 4.02 cm on the tuning set (defaults 5.39), tuned 2026-12-17
     no_predictor@vision@50ms: {kp: 3.0, ki: 0.1, kd: 0.5}   # 9.96 cm on the tuning set (defaults 12.45), tuned 2026-12-17
+    best@px4-sih: {kp: 2.0, ki: 0.1, kd: 0.5}   # 8.80 cm on the tuning set (defaults 9.35), tuned 2026-12-18
+    no_predictor@px4-sih: {kp: 2.0, ki: 0.1, kd: 0.5}   # 12.92 cm on the tuning set (defaults 15.00), tuned 2026-12-18
+    paper@px4-sih: {kp: 2.0, ki: 0.1, kd: 0.25}   # 16.14 cm on the tuning set (defaults 17.13), tuned 2026-12-18

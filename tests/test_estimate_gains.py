@@ -9,6 +9,7 @@ from companion.config import Gains, load_tuned_gains, tuned_key
 from companion.evaluation.px4compare import Autopilot
 from companion.flight.fly import FlightConfig, prepare
 from companion.mission import load_mission
+from companion.modes import FLY_ESTIMATES
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -32,16 +33,17 @@ def test_the_most_specific_tuned_key_wins_and_the_truths_is_the_fallback() -> No
 
 def test_fly_flies_the_gains_tuned_under_its_estimate() -> None:
     table = load_tuned_gains()
-    # the shipped table has best tuned under vision on px4 (RTK-grade PX4 flies it), and
-    # nothing under gnss: there the truth's gains fly
+    # the shipped table has best tuned under vision and under px4-sih on px4 (RTK-grade PX4
+    # flies the latter), and nothing under gnss: there the truth's gains fly
     assert tuned_key(table, "px4", "best", "vision") == "best@vision"
+    assert tuned_key(table, "px4", "best", "px4-sih") == "best@px4-sih"
     assert tuned_key(table, "px4", "best", "gnss") == "best"
     # somewhere the tuned gains differ by estimate, or this test could not tell them apart
     assert any(table[fc][f"{v}@vision"] != table[fc][v] for fc in ("pd", "px4")
                for v in ("best", "no_predictor"))
     mission = load_mission(ROOT / "missions" / "paper-slalom.yaml")
     for fc in ("pd", "px4"):
-        for estimate in ("ideal", "mocap", "vision", "gnss"):
+        for estimate in FLY_ESTIMATES:
             for method, variant in (("best", "best"), ("rule", "no_predictor")):
                 tracker, _ = prepare(FlightConfig(url="udpin://0.0.0.0:14540", mission=mission,
                                                   method=method, estimate=estimate,
@@ -54,7 +56,7 @@ def test_px4_compare_tells_the_companion_what_each_autopilot_estimates(tmp_path:
     def told(kind: str, *sitl_args: str) -> str:
         return Autopilot(kind, tmp_path, 0, None, sitl_args).estimate
 
-    assert told("px4-rtk") == "vision"  # EKF2 on RTK-grade GNSS
+    assert told("px4-rtk") == "px4-sih"  # EKF2 on RTK-grade GNSS, as measured on PX4 SIH
     assert told("px4-stock") == "gnss"
     assert told("sitl") == "ideal"
     assert told("sitl", "--estimate", "vision") == "vision"  # the live check's SITL

@@ -29,7 +29,7 @@ from companion.flight.px4sih import RTK_GNSS, GroundStation, Px4Sih, Px4SihError
 from companion.flight.sitlproc import SitlProcess
 from companion.metrics import path_deviation
 from companion.mission import load_mission
-from companion.modes import METHOD_CHOICES
+from companion.modes import FLY_ESTIMATES, METHOD_CHOICES
 
 PHANTOM_M = 0.5  # m: a truth that climbed less than this never took off
 TRIES = 3
@@ -72,13 +72,12 @@ CONDITIONS = {c.name: c for c in (
 )}
 AUTOPILOTS = ("px4-stock", "px4-rtk", "sitl")
 # what each autopilot's estimate is like, so that the companion flies the gains tuned under it
-# (`fly --estimate`): EKF2 on PX4's stock GNSS, EKF2 on RTK-grade GNSS (about a centimetre,
-# correlated: `vision`), our SITL (the truth unless --sitl-args gives it an --estimate)
-ESTIMATE_OF = {"px4-stock": "gnss", "px4-rtk": "vision", "sitl": "ideal"}
+# (`fly --estimate`): EKF2 on PX4's stock GNSS, EKF2 on RTK-grade GNSS (the profile measured
+# on it, params/estimates/px4-sih.yaml), our SITL (the truth unless --sitl-args gives it an
+# --estimate)
+ESTIMATE_OF = {"px4-stock": "gnss", "px4-rtk": "px4-sih", "sitl": "ideal"}
 # our SITL's profiles that stand in for an autopilot's estimate fly that autopilot's gains
-# (params/estimates/px4-sih.yaml: EKF2 as measured on PX4 SIH with the RTK-grade set)
 STANDS_FOR = {"px4-sih": "px4-rtk"}
-FLY_ESTIMATES = ("ideal", "mocap", "vision", "gnss")  # what `fly --estimate` takes
 METHODS = METHOD_CHOICES
 
 

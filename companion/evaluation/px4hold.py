@@ -21,7 +21,7 @@ from pathlib import Path
 import numpy as np
 import numpy.typing as npt
 
-from companion.evaluation.px4compare import CONDITIONS
+from companion.evaluation.px4compare import CONDITIONS, ESTIMATE_OF
 from companion.evaluation.ulog_truth import newest_ulog, ulog_topics
 from companion.flight.px4sih import RTK_GNSS, GroundStation, Px4Sih
 
@@ -69,7 +69,7 @@ def fly_ctrl_c(script: Path, instance: int, work: Path, method: str = "best",
             mission = Path(__file__).resolve().parents[2] / "missions" / "paper-slalom.yaml"
             proc = subprocess.Popen(
                 [sys.executable, "-m", "companion", "fly", str(mission), "--url",
-                 px4.mavsdk_url, "--fc", "px4", "--method", method, "--estimate", "vision",
+                 px4.mavsdk_url, "--fc", "px4", "--method", method, "--estimate", ESTIMATE_OF["px4-rtk"],
                  "--log", str(work / "log"), "--corridor-m", "2"],
                 stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
             assert proc.stdout is not None
