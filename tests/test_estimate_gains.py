@@ -33,8 +33,8 @@ def test_the_most_specific_tuned_key_wins_and_the_truths_is_the_fallback() -> No
 
 def test_fly_flies_the_gains_tuned_under_its_estimate() -> None:
     table = load_tuned_gains()
-    # the shipped table has best tuned under vision and under px4-sih on px4 (RTK-grade PX4
-    # flies the latter), and nothing under gnss: there the truth's gains fly
+    # the shipped table has best tuned under vision on px4 (RTK-grade PX4 flies it) and under
+    # px4-sih, and nothing under gnss: there the truth's gains fly
     assert tuned_key(table, "px4", "best", "vision") == "best@vision"
     assert tuned_key(table, "px4", "best", "px4-sih") == "best@px4-sih"
     assert tuned_key(table, "px4", "best", "gnss") == "best"
@@ -56,7 +56,7 @@ def test_px4_compare_tells_the_companion_what_each_autopilot_estimates(tmp_path:
     def told(kind: str, *sitl_args: str) -> str:
         return Autopilot(kind, tmp_path, 0, None, sitl_args).estimate
 
-    assert told("px4-rtk") == "px4-sih"  # EKF2 on RTK-grade GNSS, as measured on PX4 SIH
+    assert told("px4-rtk") == "vision"  # EKF2 on RTK-grade GNSS
     assert told("px4-stock") == "gnss"
     assert told("sitl") == "ideal"
     assert told("sitl", "--estimate", "vision") == "vision"  # the live check's SITL

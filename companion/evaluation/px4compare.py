@@ -72,10 +72,14 @@ CONDITIONS = {c.name: c for c in (
 )}
 AUTOPILOTS = ("px4-stock", "px4-rtk", "sitl")
 # what each autopilot's estimate is like, so that the companion flies the gains tuned under it
-# (`fly --estimate`): EKF2 on PX4's stock GNSS, EKF2 on RTK-grade GNSS (the profile measured
-# on it, params/estimates/px4-sih.yaml), our SITL (the truth unless --sitl-args gives it an
-# --estimate)
-ESTIMATE_OF = {"px4-stock": "gnss", "px4-rtk": "px4-sih", "sitl": "ideal"}
+# (`fly --estimate`): EKF2 on PX4's stock GNSS, EKF2 on RTK-grade GNSS (about a centimetre,
+# correlated: `vision`), our SITL (the truth unless --sitl-args gives it an --estimate).
+# Not `px4-sih` for px4-rtk, though that profile is EKF2's error as measured there: the gains
+# tuned under it (kp 2, ki 0.1) flew PX4 SIH worse than vision's (kp 3, ki 0.5): best's
+# estimate avg 8.1 / 9.0 against 6.4 / 6.3 cm, 3 boots a cell (docs/results/px4-gains-sih.md),
+# while our SITL under px4-sih flew the two about alike: the profile has EKF2's error
+# statistics but not what PX4's response to these gains depends on
+ESTIMATE_OF = {"px4-stock": "gnss", "px4-rtk": "vision", "sitl": "ideal"}
 # our SITL's profiles that stand in for an autopilot's estimate fly that autopilot's gains
 STANDS_FOR = {"px4-sih": "px4-rtk"}
 METHODS = METHOD_CHOICES
