@@ -12,7 +12,7 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
-from companion.modes import FLY_ESTIMATES, METHOD_CHOICES
+from companion.modes import METHOD_CHOICES, fly_estimates
 from mtcommon.argparsing import (
     HelpFormatter,
     RawDescriptionHelpFormatter,
@@ -198,7 +198,7 @@ def _add_fly(sub: Any) -> None:
     f.add_argument("--model", type=Path, help="model artifact (default: the shipped one)")
     f.add_argument("--fc", default="px4", choices=["px4", "pd"],
                    help="which tuned gains: px4 for PX4 and its SITL, pd for the paper-like one")
-    f.add_argument("--estimate", default="ideal", choices=FLY_ESTIMATES,
+    f.add_argument("--estimate", default="ideal", choices=fly_estimates(),
                    help="the state estimate the vehicle flies on: a motion-capture room, "
                    "visual-inertial or RTK-grade (about a centimetre), ordinary GNSS, PX4's "
                    "EKF2 on RTK-grade GNSS as measured on PX4 SIH (px4-sih); flies "

@@ -1,11 +1,13 @@
 """The flight's methods and estimate profiles by their command-line names (`companion fly
 --method` and `--estimate`, fleet, demo, px4-compare). A StrEnum: each member is its name's
-string, so logs, JSON and MQTT payloads carry the same text. Standard library only: the command
-line's help imports it."""
+string, so logs, JSON and MQTT payloads carry the same text. The standard library and the data
+locator only: the command line's help imports it."""
 
 from __future__ import annotations
 
 from enum import StrEnum
+
+from mtcommon.data import params_dir
 
 
 class FlyMethod(StrEnum):
@@ -17,7 +19,11 @@ class FlyMethod(StrEnum):
 
 METHOD_CHOICES = tuple(m.value for m in FlyMethod)  # plain strings: argparse shows their repr
 
-# the estimate profiles `companion fly --estimate` takes (params/estimates/): each flies the gains
-# `companion tune --estimate` chose under it (params/tuned-gains.yaml METHOD@PROFILE), else the
-# truth's; px4-sih is EKF2 as measured on PX4 SIH with RTK-grade GNSS
-FLY_ESTIMATES = ("ideal", "mocap", "vision", "gnss", "px4-sih")
+
+
+def fly_estimates() -> tuple[str, ...]:
+    """The estimate profiles `companion fly --estimate` takes: the shipped ones
+    (params/estimates/*.yaml, read from the folder so that a profile added there is one). Each
+    flies the gains `companion tune --estimate` chose under it (params/tuned-gains.yaml
+    METHOD@PROFILE), else the truth's."""
+    return tuple(sorted(p.stem for p in (params_dir() / "estimates").glob("*.yaml")))

@@ -9,7 +9,7 @@ from companion.config import Gains, load_tuned_gains, tuned_key
 from companion.evaluation.px4compare import Autopilot
 from companion.flight.fly import FlightConfig, prepare
 from companion.mission import load_mission
-from companion.modes import FLY_ESTIMATES
+from companion.modes import fly_estimates
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -43,7 +43,7 @@ def test_fly_flies_the_gains_tuned_under_its_estimate() -> None:
                for v in ("best", "no_predictor"))
     mission = load_mission(ROOT / "missions" / "paper-slalom.yaml")
     for fc in ("pd", "px4"):
-        for estimate in FLY_ESTIMATES:
+        for estimate in fly_estimates():
             for method, variant in (("best", "best"), ("rule", "no_predictor")):
                 tracker, _ = prepare(FlightConfig(url="udpin://0.0.0.0:14540", mission=mission,
                                                   method=method, estimate=estimate,

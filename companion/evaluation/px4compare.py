@@ -29,7 +29,7 @@ from companion.flight.px4sih import RTK_GNSS, GroundStation, Px4Sih, Px4SihError
 from companion.flight.sitlproc import SitlProcess
 from companion.metrics import path_deviation
 from companion.mission import load_mission
-from companion.modes import FLY_ESTIMATES, METHOD_CHOICES
+from companion.modes import METHOD_CHOICES, fly_estimates
 
 PHANTOM_M = 0.5  # m: a truth that climbed less than this never took off
 TRIES = 3
@@ -122,7 +122,7 @@ class Autopilot:
             name = args[args.index("--estimate") + 1].split("@", 1)[0]
             if name in STANDS_FOR:
                 return ESTIMATE_OF[STANDS_FOR[name]]
-            return name if name in FLY_ESTIMATES else "ideal"
+            return name if name in fly_estimates() else "ideal"
         return ESTIMATE_OF[self.kind]
 
     def start(self, run: int = 0) -> None:

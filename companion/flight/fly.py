@@ -81,7 +81,7 @@ class FlightConfig:
     method: str = "best"  # a FlyMethod's name (none, paper, rule or best), checked by prepare
     model: Path | None = None  # the meta-trained artifact (default: the shipped one for fc)
     fc_profile: str = "px4"  # which tuned gains and look-ahead profile (px4 for a real PX4)
-    # the estimate the vehicle flies on (companion.modes.FLY_ESTIMATES): the gains tuned under
+    # the estimate the vehicle flies on (companion.modes.fly_estimates): the gains tuned under
     # it (params/tuned-gains.yaml `best@vision`), else those tuned on the truth
     estimate: str = "ideal"
     log_dir: Path = Path("logs")
