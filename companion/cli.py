@@ -130,6 +130,10 @@ def _add_eval(sub: Any) -> None:
                    help="install a relearned model N setpoint steps after the monitor asked "
                    "for it (0: in line, before that step's command; 1: as `companion fly` "
                    "does, the model from its worker looked for from the next step on)")
+    e.add_argument("--fc-gains", metavar="KEY=VALUE,...", help="the vehicles fly these FC "
+                   "gains instead of the profile's (params/fc/ keys, e.g. velocity_p_z=6 for "
+                   "MPC_Z_VEL_P_ACC 6); the models and methods stay the ones made for the "
+                   "profile: a vehicle tuned otherwise")
     e.add_argument("--workers", type=int, help="processes (default: one per CPU)")
     e.add_argument("--json", type=Path, help="write the rows as JSON here")
     e.add_argument("--plots", type=Path, help="write the figures into this directory")
@@ -430,6 +434,22 @@ def _models(args: argparse.Namespace) -> int:
     return 0
 
 
+def _gain_changes(text: str | None) -> dict[str, float]:
+    """`velocity_p_z=6,position_p_z=1.2` as a mapping; the keys are checked by the evaluator."""
+    out: dict[str, float] = {}
+    for item in (text or "").split(","):
+        if not item.strip():
+            continue
+        key, sep, value = item.partition("=")
+        try:
+            out[key.strip()] = float(value)
+        except ValueError:
+            sep = ""
+        if not sep:
+            raise SystemExit(f"companion eval: --fc-gains: expected KEY=VALUE, got {item!r}")
+    return out
+
+
 def _eval(args: argparse.Namespace) -> int:
     import time
 
@@ -443,7 +463,8 @@ def _eval(args: argparse.Namespace) -> int:
                             variants=args.variants.split(",") if args.variants else None,
                             runs=args.runs, seed=args.seed, workers=args.workers,
                             estimates=args.estimate.split(","),
-                            relearn_delay_steps=args.relearn_delay_steps)
+                            relearn_delay_steps=args.relearn_delay_steps,
+                            fc_gains=_gain_changes(args.fc_gains))
     print(format_table(rows))
     print()
     print(format_checks(checks(rows)))

@@ -79,6 +79,12 @@ class Lookahead(_Strict):
     # since are averaged over `guard_window_steps` (docs/tracker.md)
     guard: Literal["none", "rule"] = "none"
     guard_window_steps: int = Field(default=40, ge=1, le=10_000)
+    # m/s: the correction's vertical rate |c_z(k+1) - c_z(k)| / dt at most this (None: only
+    # correction_speed_max). The correction's step enters the velocity setpoint as its rate, and
+    # a vertical velocity loop faster than the one the model was trained on (PX4's
+    # MPC_Z_VEL_P_ACC 6 where the model knew 4) answered it so strongly that the look-ahead
+    # chased its own answer: a 3-10 Hz limit cycle of c_z worth 4 cm a step (docs/tracker.md)
+    vertical_rate_max_m_s: float | None = Field(default=None, gt=0.0, le=10.0)
 
 
 Law = Literal["none", "observed", "paper", "lookahead"]

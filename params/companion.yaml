@@ -44,6 +44,9 @@ methods:
       bias: measured           # the forecast corrected by the model's own bias, measured by
                                # replaying the last horizon (docs/tracker.md)
     profiles:                  # the cascade answers slower (0.8 s), and on it the non-learned rule
-      px4: {lookahead: {horizon: 16, step_gain: 0.4, before_k: rule, bias: none, error: path}}   # did better before K;
+      px4: {lookahead: {horizon: 16, step_gain: 0.4, before_k: rule, bias: none, error: path,
+                        vertical_rate_max_m_s: 0.3}}   # did better before K;
                                # the measured bias lost on the tuning set here; the error from the
-                               # path, not the clock: a slow cascade may trail it (docs/tracker.md)
+                               # path, not the clock: a slow cascade may trail it; the vertical
+                               # rate bounded: a faster vertical loop than the model's (PX4's
+                               # MPC_Z_VEL_P_ACC above 4) limit-cycled otherwise (docs/tracker.md)

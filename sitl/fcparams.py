@@ -2,7 +2,8 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from collections.abc import Mapping
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import NamedTuple
 
@@ -108,3 +109,16 @@ def load_fc(name_or_path: str | Path = "px4") -> FCProfile:
     gains = FCGains(**{field: q[key] for key, (field, _) in FILE_KEYS.items()})
     return FCProfile(str(doc.data.get("name", path.stem)), str(doc.data.get("description", "")),
                      gains, path)
+
+
+def retuned(profile: FCProfile, changes: Mapping[str, float]) -> FCProfile:
+    """The profile with some gains changed, by their params/fc/ keys (velocity_p_z: 6.0 is
+    MPC_Z_VEL_P_ACC 6): a vehicle tuned otherwise than the profile its models were made for."""
+    unknown = sorted(set(changes) - set(FILE_KEYS))
+    if unknown:
+        raise ParamsError(f"unknown FC gain {', '.join(unknown)} (known: {', '.join(FILE_KEYS)})")
+    for key, value in changes.items():
+        if not value >= 0:  # NaN too
+            raise ParamsError(f"FC gain {key}: must not be negative, got {value}")
+    fields = {FILE_KEYS[k][0]: float(v) for k, v in changes.items()}
+    return replace(profile, gains=profile.gains._replace(**fields))

@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import json
 import os
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import asdict, dataclass
 from pathlib import Path
@@ -23,6 +23,7 @@ from companion.metrics import estimate_floor, path_deviation, tracking_error
 from companion.scenarios import load_scenarios
 from sitl.estimate import estimate_label, parse_estimate
 from sitl.faults import Fault
+from sitl.fcparams import load_fc, retuned
 
 Array = npt.NDArray[np.float64]
 JSON_KEYS = ("scenario", "fc", "estimate", "variant", "avg_dev_cm", "worst_avg_dev_cm", "max_dev_cm",
@@ -78,6 +79,9 @@ class Job:
     seed: int
     estimate: str = "ideal"
     relearn_delay_steps: int = 0  # 0: in line, before the step's command; 1: as the flight
+    # the vehicles' FC gains changed from the profile's (params/fc/ keys): the models and the
+    # methods are still the ones made for `fc`
+    fc_gains: tuple[tuple[str, float], ...] = ()
 
 
 def _row(scenario: str, fc: str, variant: str, runs: list[Run], dev: list[Array],
@@ -104,7 +108,9 @@ def run_job(job: Job) -> tuple[list[Row], list[Trace]]:
                                            estimate=job.estimate)) for v in job.variants]
     runs = fly_variants(flight, job.fc, chosen, cfg=cfg, models=Models(), runs=job.runs,
                         seed=job.seed, estimate=parse_estimate(job.estimate),
-                        relearn_delay_steps=job.relearn_delay_steps)
+                        relearn_delay_steps=job.relearn_delay_steps,
+                        autopilot=retuned(load_fc(job.fc), dict(job.fc_gains)) if job.fc_gains
+                        else None)
     traj = flight.trajectory
     desired = traj.position(np.linspace(0.0, traj.duration, 400))
     rows, traces = [], []
@@ -125,13 +131,18 @@ def evaluate(*, scenarios_path: str | None = None, scenarios: Sequence[str] | No
              fcs: Sequence[str] = ("pd", "px4"), variants: Sequence[str] | None = None,
              runs: int = 8, seed: int = 0, workers: int | None = None,
              progress: bool = True, estimates: Sequence[str] = ("ideal",),
-             relearn_delay_steps: int = 0) -> tuple[list[Row], list[Trace]]:
+             relearn_delay_steps: int = 0,
+             fc_gains: Mapping[str, float] | None = None) -> tuple[list[Row], list[Trace]]:
     """Every (scenario, FC profile, estimate, variant) row, in a deterministic order; the
     estimate is what the autopilot and the Tracker see (`ideal`: the truth); deviations are
     always measured on the truth. A relearn is installed relearn_delay_steps after it was
-    asked (0: at once, in line; 1: as in flight, companion/tracker/driver.py)."""
+    asked (0: at once, in line; 1: as in flight, companion/tracker/driver.py). `fc_gains`
+    changes the vehicles' FC gains by their params/fc/ keys, the models and methods unchanged."""
     if relearn_delay_steps < 0:
         raise ValueError(f"relearn delay must be >= 0 steps, got {relearn_delay_steps}")
+    changed = tuple(sorted((fc_gains or {}).items()))
+    for fc in fcs:  # refused here, before any flight, if a key or a value is wrong
+        retuned(load_fc(fc), dict(changed))
     names = [s.name for s in load_scenarios(scenarios_path, names=list(scenarios) if scenarios else None)]
     known = load_variants()
     chosen = tuple(variants) if variants else tuple(known)
@@ -139,7 +150,7 @@ def evaluate(*, scenarios_path: str | None = None, scenarios: Sequence[str] | No
     if unknown:
         raise ValueError(f"unknown variant {', '.join(unknown)} (known: {', '.join(known)})")
     labels = [estimate_label(parse_estimate(e)) for e in estimates]  # refused here if unknown
-    jobs = [Job(scenarios_path, s, fc, chosen, runs, seed, e, relearn_delay_steps)
+    jobs = [Job(scenarios_path, s, fc, chosen, runs, seed, e, relearn_delay_steps, changed)
             for e in labels for s in names for fc in fcs]
     n_workers = workers or min(len(jobs), os.cpu_count() or 1)
     results: list[tuple[list[Row], list[Trace]]] = []

@@ -21,6 +21,7 @@ from sitl.batch import Setpoints, fly, make_engine, substeps
 from sitl.engine import Engine
 from sitl.estimate import IDEAL, EstimateProfile
 from sitl.faults import Fault
+from sitl.fcparams import FCProfile
 
 Array = npt.NDArray[np.float64]
 
@@ -100,7 +101,8 @@ def perturbed_starts(traj: Trajectory, runs: int, perturb_m: float, seed: int) -
 def fly_variants(flight: Flight, fc: str, variants: list[tuple[Variant, Method]], *,
                  cfg: TrackerConfig, models: Models, runs: int = 8, perturb_m: float = 0.001,
                  seed: int = 0, hold_s: float = 1.0, vehicle: str = "hummingbird",
-                 estimate: EstimateProfile = IDEAL, relearn_delay_steps: int = 0) -> list[Run]:
+                 estimate: EstimateProfile = IDEAL, relearn_delay_steps: int = 0,
+                 autopilot: FCProfile | None = None) -> list[Run]:
     """Fly `runs` perturbed starts of `flight` under every variant; deterministic for a seed.
 
     The perturbation (about perturb_m per axis, normal) and the estimate's errors are the same
@@ -110,13 +112,16 @@ def fly_variants(flight: Flight, fc: str, variants: list[tuple[Variant, Method]]
     specs = [RowSpec(flight, v, method, starts[i], seed + i, i, estimate, 7919 * seed + i)
              for v, method in variants for i in range(runs)]
     return fly_rows(specs, fc, cfg=cfg, models=models, hold_s=hold_s, vehicle=vehicle,
-                    relearn_delay_steps=relearn_delay_steps)
+                    relearn_delay_steps=relearn_delay_steps, autopilot=autopilot)
 
 
 def fly_rows(specs: list[RowSpec], fc: str, *, cfg: TrackerConfig, models: Models,
              hold_s: float = 1.0, vehicle: str = "hummingbird",
-             relearn_delay_steps: int = 0) -> list[Run]:
+             relearn_delay_steps: int = 0, autopilot: FCProfile | None = None) -> list[Run]:
     """Fly every spec as one row of one batched engine, each steered by its own Tracker.
+
+    The vehicles fly the FC profile `fc` names, or `autopilot` where given: gains the models
+    and the methods (chosen by `fc`) were not made for, as a user's tuned PX4 would be.
 
     Each Tracker is driven by the flight's own step driver with relearning in line; a relearn
     asked at step k is installed at step k + relearn_delay_steps (0: before that step's
@@ -131,8 +136,8 @@ def fly_rows(specs: list[RowSpec], fc: str, *, cfg: TrackerConfig, models: Model
     # start is the start less that offset (else the first seconds close a jump of the offset,
     # up to half a metre, that no method causes; a profile without one draws zero)
     start = np.array([s.start - s.estimate.origin(s.estimate_seed) for s in specs])
-    engine: Engine = make_engine([s.flight.faults for s in specs], vehicle=vehicle, fc=fc,
-                                 start=start)
+    engine: Engine = make_engine([s.flight.faults for s in specs], vehicle=vehicle,
+                                 fc=autopilot if autopilot is not None else fc, start=start)
     for row, s in enumerate(specs):
         if not s.estimate.ideal:
             engine.set_estimate(s.estimate, rows=[row], seed=s.estimate_seed)

@@ -618,7 +618,13 @@ class Tracker:
         return self._bias
 
     def _limit(self, c: Array) -> Array:
-        """|c| <= correction_max and |c(k+1) - c(k)| <= correction_speed_max * dt."""
+        """|c| <= correction_max and |c(k+1) - c(k)| <= correction_speed_max * dt, and the
+        vertical step within the look-ahead's vertical_rate_max * dt where it sets one."""
         lim = self.cfg.limits
         c = clamp_norm(c, lim.correction_max_m)
-        return self._c + clamp_norm(c - self._c, lim.correction_speed_max_m_s * self.dt)
+        c = self._c + clamp_norm(c - self._c, lim.correction_speed_max_m_s * self.dt)
+        la = self.method.lookahead
+        if la is not None and la.vertical_rate_max_m_s is not None:
+            step = la.vertical_rate_max_m_s * self.dt
+            c[2] = self._c[2] + min(max(c[2] - self._c[2], -step), step)
+        return c
