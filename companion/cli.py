@@ -440,13 +440,11 @@ def _gain_changes(text: str | None) -> dict[str, float]:
     for item in (text or "").split(","):
         if not item.strip():
             continue
-        key, sep, value = item.partition("=")
-        try:
+        key, _, value = item.partition("=")
+        try:  # no "=" leaves the value empty: not a number either
             out[key.strip()] = float(value)
         except ValueError:
-            sep = ""
-        if not sep:
-            raise SystemExit(f"companion eval: --fc-gains: expected KEY=VALUE, got {item!r}")
+            raise SystemExit(f"companion eval: --fc-gains: expected KEY=VALUE, got {item!r}") from None
     return out
 
 

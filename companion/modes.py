@@ -20,7 +20,6 @@ class FlyMethod(StrEnum):
 METHOD_CHOICES = tuple(m.value for m in FlyMethod)  # plain strings: argparse shows their repr
 
 
-
 def fly_estimates() -> tuple[str, ...]:
     """The estimate profiles `companion fly --estimate` takes: the shipped ones
     (params/estimates/*.yaml, read from the folder so that a profile added there is one). Each

@@ -17,8 +17,8 @@ from sitl.fcparams import load_fc, retuned
 
 def _fly(method_update: dict[str, object] | None = None) -> dict[str, tuple[float, float]]:
     """bias-0.05 on the px4 profile with MPC_Z_VEL_P_ACC 6 (PX4's default 4, the models'; PX4
-    allows 2-15): each variant's average deviation (cm) and its correction's vertical step rms
-    (the truth's vertical acceleration rms, m/s^2, from its velocity a setpoint step apart)."""
+    allows 2-15): each variant's average deviation (cm) and the truth's vertical acceleration
+    rms (m/s^2, from its velocity a setpoint step apart)."""
     cfg = load_tracker_config()
     variants, tuned = load_variants(), load_tuned_gains()
     faster = retuned(load_fc("px4"), {"velocity_p_z": 6.0})
