@@ -497,7 +497,7 @@ def _sweep(args: argparse.Namespace) -> int:
     except SweepError as exc:
         print(f"companion: {exc}", file=sys.stderr)
         return 2
-    print(format_summary(r.stats, f"Sweep {r.plan.name}: {len(r.rows)} runs", r.pairs))
+    print(format_summary(r.stats, f"Sweep {r.plan.name}: {len(r.rows)} runs", r.pairs, r.losses))
     print(f"companion: {r.flown} chunks flown in {r.seconds:.1f} s ({r.runs_per_s:.1f} runs/s), "
           f"{r.resumed} resumed" + (f", {len(r.reflown)} damaged and flown again "
                                     f"({', '.join(r.reflown)})" if r.reflown else "")

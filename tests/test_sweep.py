@@ -17,7 +17,7 @@ import pytest
 from companion.evaluation.holdout import trained_on
 from companion.sweep.grid import load_plan
 from companion.sweep.run import SweepError, columns, sweep
-from companion.sweep.summary import paired, summarize
+from companion.sweep.summary import format_summary, losses, paired, summarize
 from companion.sweep.table import read_rows, write_rows
 from companion.sweep.work import TIMING_COLUMNS
 from mtcommon.yamlio import FileError
@@ -216,6 +216,30 @@ def test_summary_percentiles_and_rates() -> None:
     assert s.avg_p99 > 98.0
     assert s.diverged == pytest.approx(5 / 101)
     assert s.worse_than_baseline == pytest.approx(10 / 100)
+
+
+def test_losses_say_where_along_a_drawn_parameter_a_variant_lost() -> None:
+    """A method that loses only at long delays: the loss table puts every loss in the top third
+    of the delays and none in the others, and a parameter of three values gets one part each."""
+    rows = []
+    for draw in range(30):
+        delay = 0.002 * draw  # 0 .. 58 ms
+        onset = (0.0, 2.0, 4.0)[draw % 3]
+        lost = draw >= 20
+        for variant, avg in (("rule", 1.0), ("best", 1.2 if lost else 0.8)):
+            rows.append({**_row(variant, avg), "mission": "m", "draw": draw, "start": 0,
+                         "estimate": "mocap", "estimate_delay_s": delay, "f0.onset_s": onset})
+    found = {x.parameter: x for x in losses(rows, ["estimate_delay_s", "f0.onset_s"])}
+    by_delay = found["estimate_delay_s"]
+    assert (by_delay.a, by_delay.b, by_delay.draws) == ("best", "rule", 30)
+    assert by_delay.a_worse == pytest.approx(10 / 30)
+    assert [(n, w) for _, _, n, w in by_delay.parts] == [(10, 0.0), (10, 0.0), (10, 1.0)]
+    assert by_delay.parts[2][:2] == pytest.approx((0.040, 0.058))
+    assert [p[0] for p in found["f0.onset_s"].parts] == [0.0, 2.0, 4.0]
+    assert "| mocap | f | pd | best | rule | 30 | 33.3 % | estimate_delay_s | 0 % of 10" in \
+        format_summary(summarize(rows), "t", paired(rows), list(found.values()))
+    # where the later variant never loses, nothing is listed
+    assert losses([r for r in rows if r["draw"] < 20], ["estimate_delay_s"]) == []
 
 
 @pytest.mark.parametrize("fmt", ["csv", "parquet"])

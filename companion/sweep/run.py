@@ -26,8 +26,10 @@ from companion.bounded import BoundError, read_json
 from companion.learning.dataset import code_revision
 from companion.sweep.grid import Chunk, Plan, load_plan
 from companion.sweep.summary import (
+    Loss,
     Pair,
     Stat,
+    losses,
     paired,
     plot_distributions,
     summarize,
@@ -57,6 +59,7 @@ class SweepResult:
     runs_flown: int  # their runs
     seconds: float  # wall time of the flying
     reflown: tuple[str, ...] = ()  # chunks found in DIR but empty or damaged, flown again
+    losses: tuple[Loss, ...] = ()  # where a variant did worse than another, by drawn parameter
 
     @property
     def runs_per_s(self) -> float:
@@ -140,12 +143,12 @@ def sweep(grid: str | Path, out: str | Path, *, workers: int | None = None,
     rows = [r for c in plan.chunks for r in read_rows(chunk_dir / f"{c.id}{ext}", types)]
     table = out_dir / f"runs{ext}"
     write_rows(rows, names, types, table)
-    stats, pairs = summarize(rows), paired(rows)
-    write_summary(stats, pairs, f"Sweep {plan.name}: {len(rows)} runs", out_dir)
+    stats, pairs, found = summarize(rows), paired(rows), tuple(losses(rows, plan.param_columns))
+    write_summary(stats, pairs, f"Sweep {plan.name}: {len(rows)} runs", out_dir, found)
     if plots:
         plot_distributions(rows, out_dir / "plots")
     return SweepResult(plan, out_dir, table, rows, stats, pairs, resumed, done, runs_flown,
-                       seconds, tuple(bad))
+                       seconds, tuple(bad), found)
 
 
 def chunk_problem(path: Path, chunk: Chunk, names: list[str], types: dict[str, type]) -> str | None:

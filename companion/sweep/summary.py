@@ -1,6 +1,8 @@
 """The sweep's summary: per fault family and variant (over all FC profiles, and per profile),
 the median, 90th and 99th percentile of the average and the largest path deviation, the
-divergence rate and how often a variant did worse than no correction; and the distributions."""
+divergence rate and how often a variant did worse than no correction; variants paired on the
+same draws, and where along each drawn parameter one did worse than another; and the
+distributions."""
 
 from __future__ import annotations
 
@@ -123,7 +125,84 @@ def _pair(est: str, fam: str, a: str, b: str, both: list[tuple[Row, Row]]) -> Pa
                 float(np.mean([x["avg_dev_cm"] > y["avg_dev_cm"] for x, y in both])))
 
 
-def format_summary(stats: Sequence[Stat], title: str, pairs: Sequence[Pair] = ()) -> str:
+@dataclass(frozen=True)
+class Loss:
+    """Where variant a did worse than b on the same draws: over one estimate profile, family and
+    FC profile, the share of draws a lost, and that share within each third of the draws ranked
+    by one drawn parameter (a fault's field, the estimate's delay). A sweep's overall loss rate
+    does not say whether a method loses everywhere a little or somewhere always; this does."""
+
+    estimate: str
+    family: str
+    fc: str
+    a: str
+    b: str
+    parameter: str  # the drawn column (f0.roll_rad, estimate_delay_s, ...)
+    draws: int
+    a_worse: float  # fraction of the draws where a's average deviation is above b's
+    # per part, (lowest value, highest value, draws, fraction of them a lost): thirds of the
+    # draws in the parameter's order, or one part per value where it took three or fewer
+    parts: tuple[tuple[float, float, int, float], ...]
+
+
+def losses(rows: Sequence[Row], parameters: Sequence[str]) -> list[Loss]:
+    """For every pair `paired` compares, per estimate, family and FC profile where a lost at
+    least one draw: the loss rate by thirds of each drawn parameter."""
+    variants = list(dict.fromkeys(r["variant"] for r in rows))
+    by: dict[tuple[Any, ...], dict[str, Row]] = {}
+    for r in rows:
+        key = (_estimate(r), r["family"], r["fc"], r["mission"], r["draw"], r["start"])
+        by.setdefault(key, {})[r["variant"]] = r
+    groups: dict[tuple[str, str, str], list[dict[str, Row]]] = {}
+    for key, case in by.items():
+        groups.setdefault(key[:3], []).append(case)
+    out = []
+    for (est, fam, fc), cases in groups.items():
+        for i, a in enumerate(variants):
+            for b in variants[:i]:
+                both = [(c[a], c[b]) for c in cases if a in c and b in c]
+                worse = [x["avg_dev_cm"] > y["avg_dev_cm"] for x, y in both]
+                if not any(worse):
+                    continue
+                for name in parameters:
+                    values = [float(x.get(name, math.nan)) for x, _ in both]
+                    known = [(v, w) for v, w in zip(values, worse, strict=True) if math.isfinite(v)]
+                    if known:
+                        out.append(Loss(est, fam, fc, a, b, name, len(both),
+                                        float(np.mean(worse)), _parts(known)))
+    return out
+
+
+def _parts(known: list[tuple[float, bool]]) -> tuple[tuple[float, float, int, float], ...]:
+    known = sorted(known)
+    distinct = sorted({v for v, _ in known})
+    if len(distinct) <= 3:
+        groups = [[w for v, w in known if v == d] for d in distinct]
+        return tuple((d, d, len(g), float(np.mean(g))) for d, g in zip(distinct, groups, strict=True))
+    parts = np.array_split(np.arange(len(known)), 3)
+    return tuple((known[int(p[0])][0], known[int(p[-1])][0], len(p),
+                  float(np.mean([known[int(j)][1] for j in p]))) for p in parts if len(p))
+
+
+def format_losses(found: Sequence[Loss]) -> list[str]:
+    """Markdown lines: the loss table (nothing where no variant lost a draw)."""
+    if not found:
+        return []
+    lines = ["", "Where a did worse than b (average deviation, paired draws), per FC profile: the "
+             "share of the draws a lost within each third of them ranked by a drawn parameter "
+             "(its range in brackets). Only where a lost at least one draw.", "",
+             "| estimate | family | fc | a | b | draws | a worse | parameter | low | middle | "
+             "high |", "|" + "---|" * 11]
+    for x in found:
+        cells = [f"{100 * w:.0f} % of {n} [{lo:.4g}, {hi:.4g}]" for lo, hi, n, w in x.parts]
+        cells += [""] * (3 - len(cells))
+        lines.append(f"| {x.estimate} | {x.family} | {x.fc} | {x.a} | {x.b} | {x.draws} | "
+                     f"{100 * x.a_worse:.1f} % | {x.parameter} | " + " | ".join(cells) + " |")
+    return lines
+
+
+def format_summary(stats: Sequence[Stat], title: str, pairs: Sequence[Pair] = (),
+                   found: Sequence[Loss] = ()) -> str:
     head = ("| estimate | family | fc | variant | runs | avg p50 | avg p90 | avg p99 | max p50 | "
             "max p90 | max p99 | diverged | worse than baseline | relearns p50 |")
     lines = [f"# {title}", "", "Path deviation in cm, on the true state: per run its average "
@@ -142,6 +221,7 @@ def format_summary(stats: Sequence[Stat], title: str, pairs: Sequence[Pair] = ()
         lines += [f"| {p.estimate} | {p.family} | {p.a} | {p.b} | {p.draws} | "
                   f"{100 * p.a_better_avg:.1f} % | {100 * p.a_worse_avg:.1f} % | "
                   f"{100 * p.a_better_max:.1f} % | {p.ratio_p50:.2f} |" for p in pairs]
+    lines += format_losses(found)
     return "\n".join(lines) + "\n"
 
 
@@ -149,9 +229,11 @@ def _clean(d: dict[str, Any]) -> dict[str, Any]:
     return {k: (None if isinstance(v, float) and not math.isfinite(v) else v) for k, v in d.items()}
 
 
-def write_summary(stats: Sequence[Stat], pairs: Sequence[Pair], title: str, out: Path) -> None:
-    (out / "summary.md").write_text(format_summary(stats, title, pairs))
-    doc = {"summary": [_clean(asdict(s)) for s in stats], "paired": [_clean(asdict(p)) for p in pairs]}
+def write_summary(stats: Sequence[Stat], pairs: Sequence[Pair], title: str, out: Path,
+                  found: Sequence[Loss] = ()) -> None:
+    (out / "summary.md").write_text(format_summary(stats, title, pairs, found))
+    doc = {"summary": [_clean(asdict(s)) for s in stats], "paired": [_clean(asdict(p)) for p in pairs],
+           "losses": [_clean(asdict(x)) for x in found]}
     (out / "summary.json").write_text(json.dumps(doc, indent=1) + "\n")
 
 
