@@ -88,6 +88,9 @@ def _add_train(sub: Any) -> None:
     t.add_argument("--iterations", type=int, help="override params/learning.yaml")
     t.add_argument("--config", type=Path, help="another learning.yaml")
     t.add_argument("--seed", type=int, help="override the config's seed")
+    t.add_argument("--hidden", type=_widths, metavar="W,W,...",
+                   help="hidden-layer widths instead of the config's (e.g. 40,40; 'none': a "
+                        "linear model, adapted whole)")
     t.add_argument("--init", help="fine-tune: start from this model (a shipped name or a "
                    "directory; its feature set, mode and normalization are kept) and meta-train "
                    "on --data, e.g. a dataset of your vehicle's flights (dataset --from-log)")
@@ -352,6 +355,22 @@ def _model_path(name: str) -> Path:
     return given if given.exists() else data_path(Path("params/models") / given)
 
 
+def _widths(text: str) -> tuple[int, ...]:
+    """`--hidden`: comma-separated layer widths, or none (a linear model)."""
+    from companion.learning.config import hidden_problem
+
+    if text.strip().lower() in ("none", ""):
+        return ()
+    try:
+        widths = [int(w) for w in text.split(",")]
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r}: expected widths like 40,40, or none") from None
+    problem = hidden_problem(widths)
+    if problem:
+        raise argparse.ArgumentTypeError(f"{text!r}: {problem}")
+    return tuple(widths)
+
+
 def _train(args: argparse.Namespace) -> int:
     from dataclasses import replace
 
@@ -364,6 +383,8 @@ def _train(args: argparse.Namespace) -> int:
         cfg = replace(cfg, first_order=True)
     if args.seed is not None:
         cfg = replace(cfg, seed=args.seed)
+    if args.hidden is not None:
+        cfg = replace(cfg, hidden=args.hidden)
     ds = load_dataset(args.data)
     init, init_from = None, None
     if args.init is not None:

@@ -32,15 +32,15 @@ gains:
     no_relearn: {kp: 2.0, ki: 0.1, kd: 0.0}   # 11.95 cm on the tuning set (defaults 13.45)
     oracle_paper: {kp: 3.0, ki: 0.5, kd: 0.5}   # 6.62 cm on the tuning set (defaults 10.38)
     oracle_best: {kp: 0.5, ki: 0.5, kd: 0.0}   # 2.65 cm on the tuning set (defaults 3.07)
-    best: {kp: 3.0, ki: 0.5, kd: 0.5}   # 2.44 cm on the tuning set (defaults 3.48), tuned 2026-12-17
+    best: {kp: 3.0, ki: 0.5, kd: 0.5}   # 2.20 cm on the tuning set (defaults 3.35), tuned 2026-12-18
     no_predictor@mocap: {kp: 3.0, ki: 0.1, kd: 0.5}   # 7.54 cm on the tuning set (defaults 11.06), tuned 2026-12-17
     no_predictor@vision: {kp: 3.0, ki: 0.1, kd: 0.5}   # 7.86 cm on the tuning set (defaults 11.30), tuned 2026-12-17
-    best@mocap: {kp: 3.0, ki: 0.5, kd: 0.5}   # 2.46 cm on the tuning set (defaults 3.48), tuned 2026-12-17
-    best@vision: {kp: 3.0, ki: 0.5, kd: 0.5}   # 3.09 cm on the tuning set (defaults 4.19), tuned 2026-12-17
-    best@mocap@50ms: {kp: 3.0, ki: 0.5, kd: 0.5}   # 3.16 cm on the tuning set (defaults 4.12), tuned 2026-12-17
+    best@mocap: {kp: 3.0, ki: 0.5, kd: 0.5}   # 2.21 cm on the tuning set (defaults 3.32), tuned 2026-12-18
+    best@vision: {kp: 3.0, ki: 0.5, kd: 0.5}   # 2.93 cm on the tuning set (defaults 3.88), tuned 2026-12-18
+    best@mocap@50ms: {kp: 3.0, ki: 0.5, kd: 0.5}   # 2.81 cm on the tuning set (defaults 3.60), tuned 2026-12-18
     no_predictor@mocap@50ms: {kp: 3.0, ki: 0.1, kd: 0.5}   # 9.18 cm on the tuning set (defaults 11.82), tuned 2026-12-17
-    best@vision@50ms: {kp: 3.0, ki: 0.5, kd: 0.5}   # 4.02 cm on the tuning set (defaults 5.39), tuned 2026-12-17
+    best@vision@50ms: {kp: 3.0, ki: 0.5, kd: 0.5}   # 3.54 cm on the tuning set (defaults 4.13), tuned 2026-12-18
     no_predictor@vision@50ms: {kp: 3.0, ki: 0.1, kd: 0.5}   # 9.96 cm on the tuning set (defaults 12.45), tuned 2026-12-17
-    best@px4-sih: {kp: 2.0, ki: 0.1, kd: 0.5}   # 8.80 cm on the tuning set (defaults 9.35), tuned 2026-12-18
+    best@px4-sih: {kp: 2.0, ki: 0.1, kd: 0.5}   # 8.39 cm on the tuning set (defaults 8.64), tuned 2026-12-18
     no_predictor@px4-sih: {kp: 2.0, ki: 0.1, kd: 0.5}   # 12.92 cm on the tuning set (defaults 15.00), tuned 2026-12-18
     paper@px4-sih: {kp: 2.0, ki: 0.1, kd: 0.25}   # 16.14 cm on the tuning set (defaults 17.13), tuned 2026-12-18

@@ -131,6 +131,7 @@ def test_fine_tuning_a_shipped_model_on_logs(tmp_path: Path) -> None:
     meta = json.loads((tmp_path / "m" / "model.json").read_text())
     shipped = Path(__file__).resolve().parents[1] / "params" / "models" / "broad-state-px4"
     assert meta["feature_set"] == "state"
+    assert meta["layers"] == json.loads((shipped / "model.json").read_text())["layers"]
     assert meta["training"]["init"] == str(shipped)
     with np.load(tmp_path / "m" / "weights.npz") as new, np.load(shipped / "weights.npz") as old:
         for name in ("x_mean", "x_std", "y_mean", "y_std"):

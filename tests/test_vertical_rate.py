@@ -39,15 +39,16 @@ def _fly(method_update: dict[str, object] | None = None) -> dict[str, tuple[floa
 def test_a_faster_vertical_loop_than_the_models_does_not_limit_cycle() -> None:
     """The correction's step enters the velocity setpoint as its rate; a vertical loop 1.5 times
     as fast as the model's answered it strongly enough that the look-ahead chased its own
-    answer (measured: c_z changing by 4.5 cm rms a step, the vehicle's vertical acceleration
-    4.9 m/s^2 rms, best 5.5 cm against the rule's 0.86). With the vertical rate bounded as shipped
-    (0.3 m/s, 1.5 cm a step) a smaller cycle remains (1.6 m/s^2; the rule 0.02) and best flies
-    0.67 cm, below the rule; unbounded, the same flight cycles."""
+    answer (measured with the linear px4 model: the vehicle's vertical acceleration 5.2 m/s^2
+    rms, best 1.34 cm against the rule's 0.86; with the 40-40 network shipped before, 4.9 m/s^2
+    and 5.5 cm). With the vertical rate bounded as shipped (0.3 m/s, 1.5 cm a step) a smaller
+    cycle remains (1.6 m/s^2; the rule 0.02) and best flies 0.50 cm, below the rule (the network:
+    0.67); unbounded, the same flight cycles."""
     bounded = _fly()
     unbounded = _fly({"vertical_rate_max_m_s": None})
     dev, shake = bounded["best"]
-    assert dev < bounded["no_predictor"][0]
-    assert unbounded["best"][0] > 2 * bounded["no_predictor"][0]
+    assert dev < 0.7 * bounded["no_predictor"][0]
+    assert unbounded["best"][0] > bounded["no_predictor"][0]
     assert shake < 0.4 * unbounded["best"][1]
 
 

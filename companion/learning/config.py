@@ -43,6 +43,20 @@ def _init(doc: Any, d: dict[str, Any]) -> str:
     return str(value)
 
 
+MAX_HIDDEN_LAYERS, MAX_WIDTH = 8, 4096
+
+
+def hidden_problem(hidden: Any) -> str:
+    """What is wrong with a list of hidden-layer widths ("" if nothing). An empty list is a
+    linear model: the closed-form adaptation then fits the whole map, not only a last layer."""
+    if not isinstance(hidden, list) or not all(
+            isinstance(h, int) and not isinstance(h, bool) and 0 < h <= MAX_WIDTH for h in hidden):
+        return f"expected a list of layer widths (each 1..{MAX_WIDTH}; [] for a linear model)"
+    if len(hidden) > MAX_HIDDEN_LAYERS:
+        return f"{len(hidden)} hidden layers, more than {MAX_HIDDEN_LAYERS}"
+    return ""
+
+
 def default_path() -> Path:
     return params_dir() / "learning.yaml"
 
@@ -68,16 +82,18 @@ def load_learning_config(path: str | Path | None = None) -> LearningConfig:
         return kind(value)
 
     hidden = (d.get("network") or {}).get("hidden")
-    if not isinstance(hidden, list) or not hidden or not all(isinstance(h, int) and h > 0 for h in hidden):
-        raise ParamsError(f"{doc.where('network', 'hidden')}: expected a list of layer widths")
+    problem = hidden_problem(hidden)
+    if problem:
+        raise ParamsError(f"{doc.where('network', 'hidden')}: {problem}")
     activation = (d.get("network") or {}).get("activation")
     if activation not in ACTIVATIONS:
         raise ParamsError(f"{doc.where('network', 'activation')}: one of {', '.join(ACTIVATIONS)}")
     seed = d.get("seed", 0)
     if not isinstance(seed, int):
         raise ParamsError(f"{doc.where('seed')}: expected a whole number")
+    widths = tuple(int(h) for h in hidden) if isinstance(hidden, list) else ()
     return LearningConfig(
-        tuple(hidden), str(activation), get("maml", "alpha", float, 0.0),
+        widths, str(activation), get("maml", "alpha", float, 0.0),
         get("maml", "beta", float, 0.0), get("maml", "inner_steps", int, 1),
         get("maml", "adapt_steps", int, 0), get("maml", "first_order", bool),
         get("maml", "meta_batch", int, 1), get("maml", "support", int, 1),

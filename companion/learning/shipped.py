@@ -4,9 +4,10 @@ from __future__ import annotations
 
 import logging
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
+from companion.learning.config import hidden_problem
 from mtcommon.data import data_path, params_dir
 from mtcommon.yamlio import FileError, locate, read_yaml
 
@@ -20,6 +21,8 @@ class ShippedModel:
     fc: str
     features: str
     mode: str
+    # hidden-layer widths instead of params/learning.yaml's (None: those; (): a linear model)
+    hidden: tuple[int, ...] | None = None
 
     @property
     def directory(self) -> Path:
@@ -37,8 +40,13 @@ def shipped_models(path: Path | None = None) -> list[ShippedModel]:
         if not isinstance(e, dict) or not {"name", "dataset", "fc", "features", "mode"} <= e.keys():
             raise FileError(f"{locate(p, root, ['models', i])}: needs name, dataset, fc, "
                             "features and mode")
+        hidden = e.get("hidden")
+        problem = hidden_problem(hidden) if hidden is not None else ""
+        if problem:
+            raise FileError(f"{locate(p, root, ['models', i, 'hidden'])}: {problem}")
         out.append(ShippedModel(str(e["name"]), data_path(str(e["dataset"])), str(e["fc"]),
-                                str(e["features"]), str(e["mode"])))
+                                str(e["features"]), str(e["mode"]),
+                                None if hidden is None else tuple(hidden)))
     return out
 
 
@@ -46,7 +54,8 @@ def list_models() -> list[str]:
     lines = []
     for m in shipped_models():
         state = "present" if (m.directory / "model.json").is_file() else "missing"
-        lines.append(f"{m.name:20} {m.features:15} {m.mode:12} fc {m.fc:4} {state}")
+        net = "" if m.hidden is None else f" hidden {list(m.hidden)}"
+        lines.append(f"{m.name:20} {m.features:15} {m.mode:12} fc {m.fc:4} {state}{net}")
     return lines
 
 
@@ -73,7 +82,8 @@ def rebuild(work: Path, only: list[str] | None = None, iterations: int | None = 
         if not (data_dir / "meta.json").is_file():
             generate(spec, fc=m.fc).save(data_dir)
         t1 = time.perf_counter()
-        model = train_model(load_dataset(data_dir), cfg, features=m.features, mode=m.mode,
+        mine = cfg if m.hidden is None else replace(cfg, hidden=m.hidden)
+        model = train_model(load_dataset(data_dir), mine, features=m.features, mode=m.mode,
                             iterations=iterations)
         model.save(m.directory if target is None else target / m.name)
         t2 = time.perf_counter()

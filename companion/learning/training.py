@@ -17,9 +17,9 @@ def train_model(ds: Dataset, cfg: LearningConfig, *, features: str, mode: str,
                 iterations: int | None = None, progress: bool = False,
                 init: Model | None = None, init_from: str | None = None) -> Model:
     """Meta-train (or pretrain) on the dataset's tasks; every 5th flight is held for validation.
-    With `init` (fine-tuning), training starts from that model, its normalization kept, and
-    the best checkpoint on the held-out flights is kept, the start included: a fine-tuned
-    model is never worse than its start where it is measured."""
+    With `init` (fine-tuning), training starts from that model, its layers and normalization
+    kept, and the best checkpoint on the held-out flights is kept, the start included: a
+    fine-tuned model is never worse than its start where it is measured."""
     fs = feature_set(features)
     train, val = split_validation(ds.samples(fs))
     k = cfg.support
@@ -29,6 +29,8 @@ def train_model(ds: Dataset, cfg: LearningConfig, *, features: str, mode: str,
 
     metrics: dict[str, float] = {}
     if init is not None:
+        # the start's own shape (a linear model has no hidden layer), whatever the config's
+        cfg = replace(cfg, hidden=init.net.sizes[1:-1], activation=init.net.activation)
         metrics["init_validation_adapted"] = validate(init)
     elif mode != "pretrain" and cfg.init == "pretrain":
         init, pre = meta_train(train, fs, cfg, "pretrain", dt=ds.dt, iterations=iterations,
