@@ -269,9 +269,10 @@ def _believed(ap: Autopilot, condition: Condition, method: str, mission: Path, w
             say(f"{ap.kind} / {condition.name} / {method}: {why}; again")
             continue
         flight = Flight(ap.kind, condition.name, method, truth, est, est_max, relearns, home_z)
+        from_home = ("" if math.isnan(truth.avg_dev_from_home_cm) else
+                     f" (from the estimated home {truth.avg_dev_from_home_cm:.1f})")
         say(f"{ap.kind} / {condition.name} / {method}: truth {truth.avg_dev_cm:.1f} / "
-            f"{truth.max_dev_cm:.1f} cm (from the estimated home {truth.avg_dev_from_home_cm:.1f}"
-            f"), estimate {est:.1f} / {est_max:.1f} cm (its own error p50 "
+            f"{truth.max_dev_cm:.1f} cm{from_home}, estimate {est:.1f} / {est_max:.1f} cm (its own error p50 "
             f"{truth.est_error_p50_cm:.1f}), {relearns} "
             f"relearns, home z {home_z:+.2f} m")
         return flight
@@ -284,10 +285,16 @@ def _believed(ap: Autopilot, condition: Condition, method: str, mission: Path, w
 COLUMNS = 5  # per autopilot in the table
 
 
+def _cm(value: float) -> str:
+    """A table cell; "-" where the figure does not exist (from the estimated home on PX4)."""
+    return "-" if math.isnan(value) else f"{value:.1f}"
+
+
 def table(flights: Sequence[Flight], autopilots: Sequence[str]) -> str:
     """Markdown: per condition and method, per autopilot, the median over runs of the truth's
     average / max deviation (cm), the truth's average from the estimated home (the evaluator's
-    frame, companion/evaluation/ulog_truth.py TruthScore), the estimate's average (cm), the
+    frame, companion/evaluation/ulog_truth.py TruthScore; "-" on PX4, whose estimate and truth
+    frames differ), the estimate's average (cm), the
     estimate's own error (the median over the mission of |estimate - truth|, both from home, cm:
     what no companion flying on the estimate sees, so about a floor under the truth's figures)
     and the relearns."""
@@ -307,7 +314,7 @@ def table(flights: Sequence[Flight], autopilots: Sequence[str]) -> str:
             med = statistics.median
             cells += [f"{med(f.truth.avg_dev_cm for f in got):.1f} / "
                       f"{med(f.truth.max_dev_cm for f in got):.1f}",
-                      f"{med(f.truth.avg_dev_from_home_cm for f in got):.1f}",
+                      _cm(med(f.truth.avg_dev_from_home_cm for f in got)),
                       f"{med(f.est_avg_dev_cm for f in got):.1f}",
                       f"{med(f.truth.est_error_p50_cm for f in got):.1f}",
                       f"{med(f.relearns for f in got):g}"]

@@ -37,6 +37,9 @@ class UlogTrack:
     est: Array  # (N, 3), EKF2's local frame (its origin at the first fix)
     t_truth: Array
     truth: Array  # (M, 3), SIH's frame (its origin where the vehicle started)
+    # the estimate and the truth in one local frame (our SITL's truth log). PX4 SIH's are two:
+    # EKF2's origin lies where it had its first fix, decimetres from SIH's
+    shared_frame: bool = False
 
 
 @dataclass(frozen=True)
@@ -55,7 +58,9 @@ class TruthScore:
     # the home estimate's own error is taken out. The companion flies the mission from the home
     # it estimated at arming, off the true take-off point by the estimate's error then (1-3 cm
     # under `vision`); `avg_dev_cm` keeps it, as the vehicle's user sees it. Exact on our SITL,
-    # whose local frame is the truth's; on PX4 SIH EKF2's origin error is taken out with it.
+    # whose local frame is the truth's. NaN on PX4 SIH: there the estimated home lies in EKF2's
+    # frame, decimetres from SIH's, and the home estimate's error is not separable from that
+    # offset (subtracting the home from SIH's truth put 37-52 cm into every flight's figure)
     avg_dev_from_home_cm: float = float("nan")
 
 
@@ -72,7 +77,7 @@ def load_truth_csv(path: Path) -> UlogTrack:
         raise UlogError(f"{path}: not a readable truth log ({exc})") from None
     if rows.shape[1] != 7 or len(rows) < 2:
         raise UlogError(f"{path}: expected 7 columns and rows, got {rows.shape}")
-    return UlogTrack(rows[:, 0], rows[:, 1:4], rows[:, 0], rows[:, 4:7])
+    return UlogTrack(rows[:, 0], rows[:, 1:4], rows[:, 0], rows[:, 4:7], shared_frame=True)
 
 
 MAX_ULOG_BYTES = 2 * 1024**3  # a ULog of a long flight at PX4's default profile is ~100 MB
@@ -160,12 +165,13 @@ def score_on_truth(track: UlogTrack, traj: Trajectory, clock_s: Array, p: Array,
     truth = at - rest
     est = interp3(clock_s - lag, track.t_est, track.est) - home
     dev = path_deviation(traj, truth)
-    from_home = path_deviation(traj, at - home)
+    from_home = (100 * float(path_deviation(traj, at - home).mean()) if track.shared_frame
+                 else float("nan"))
     err = np.linalg.norm(est - truth, axis=1)
     climbed = float(-(track.truth[:, 2] - rest[2]).min())
     return TruthScore(100 * float(dev.mean()), 100 * float(dev.max()),
                       100 * float(np.median(err)), 100 * float(err.max()), climbed, lag,
-                      100 * rms, 100 * float(from_home.mean()))
+                      100 * rms, from_home)
 
 
 def newest_ulog(log_dir: Path) -> Path:
