@@ -95,24 +95,41 @@ class Pair:
     a_worse_avg: float = math.nan  # fraction of draws where a's average deviation is above b's
 
 
-def paired(rows: Sequence[Row]) -> list[Pair]:
-    """Every later variant of the grid against every earlier one, per estimate profile and
-    family, and over all families ("all")."""
-    variants = list(dict.fromkeys(r["variant"] for r in rows))
-    by: dict[tuple[Any, ...], dict[str, Row]] = {}
+Case = dict[str, Row]  # one draw (estimate, family, mission, profile, draw, start): its rows by variant
+
+
+def _cases(rows: Sequence[Row]) -> dict[tuple[Any, ...], Case]:
+    """The rows grouped by draw, keyed (estimate, family, mission, fc, draw, start)."""
+    by: dict[tuple[Any, ...], Case] = {}
     for r in rows:
         key = (_estimate(r), r["family"], r["mission"], r["fc"], r["draw"], r["start"])
         by.setdefault(key, {})[r["variant"]] = r
+    return by
+
+
+def _pairs(rows: Sequence[Row], cases: Sequence[Case]) -> list[tuple[str, str, list[tuple[Row, Row]]]]:
+    """Every later variant of the grid (a) against every earlier one (b), with the draws both
+    flew, (a's row, b's row) each; pairs with no common draw left out."""
+    variants = list(dict.fromkeys(r["variant"] for r in rows))
+    out = []
+    for i, a in enumerate(variants):
+        for b in variants[:i]:
+            both = [(c[a], c[b]) for c in cases if a in c and b in c]
+            if both:
+                out.append((a, b, both))
+    return out
+
+
+def paired(rows: Sequence[Row]) -> list[Pair]:
+    """Every later variant of the grid against every earlier one, per estimate profile and
+    family, and over all families ("all")."""
+    by = _cases(rows)
     out = []
     families = list(dict.fromkeys(r["family"] for r in rows))
     for est in dict.fromkeys(_estimate(r) for r in rows):
         for fam in [*families, ALL] if len(families) > 1 else families:
             cases = [c for k, c in by.items() if k[0] == est and (fam == ALL or k[1] == fam)]
-            for i, a in enumerate(variants):
-                for b in variants[:i]:
-                    both = [(c[a], c[b]) for c in cases if a in c and b in c]
-                    if both:
-                        out.append(_pair(est, fam, a, b, both))
+            out += [_pair(est, fam, a, b, both) for a, b, both in _pairs(rows, cases)]
     return out
 
 
@@ -148,28 +165,21 @@ class Loss:
 def losses(rows: Sequence[Row], parameters: Sequence[str]) -> list[Loss]:
     """For every pair `paired` compares, per estimate, family and FC profile where a lost at
     least one draw: the loss rate by thirds of each drawn parameter."""
-    variants = list(dict.fromkeys(r["variant"] for r in rows))
-    by: dict[tuple[Any, ...], dict[str, Row]] = {}
-    for r in rows:
-        key = (_estimate(r), r["family"], r["fc"], r["mission"], r["draw"], r["start"])
-        by.setdefault(key, {})[r["variant"]] = r
-    groups: dict[tuple[str, str, str], list[dict[str, Row]]] = {}
-    for key, case in by.items():
-        groups.setdefault(key[:3], []).append(case)
+    groups: dict[tuple[str, str, str], list[Case]] = {}
+    for (est, fam, _, fc, _, _), case in _cases(rows).items():
+        groups.setdefault((est, fam, fc), []).append(case)
     out = []
     for (est, fam, fc), cases in groups.items():
-        for i, a in enumerate(variants):
-            for b in variants[:i]:
-                both = [(c[a], c[b]) for c in cases if a in c and b in c]
-                worse = [x["avg_dev_cm"] > y["avg_dev_cm"] for x, y in both]
-                if not any(worse):
-                    continue
-                for name in parameters:
-                    values = [float(x.get(name, math.nan)) for x, _ in both]
-                    known = [(v, w) for v, w in zip(values, worse, strict=True) if math.isfinite(v)]
-                    if known:
-                        out.append(Loss(est, fam, fc, a, b, name, len(both),
-                                        float(np.mean(worse)), _parts(known)))
+        for a, b, both in _pairs(rows, cases):
+            worse = [x["avg_dev_cm"] > y["avg_dev_cm"] for x, y in both]
+            if not any(worse):
+                continue
+            for name in parameters:
+                values = [float(x.get(name, math.nan)) for x, _ in both]
+                known = [(v, w) for v, w in zip(values, worse, strict=True) if math.isfinite(v)]
+                if known:
+                    out.append(Loss(est, fam, fc, a, b, name, len(both), float(np.mean(worse)),
+                                    _parts(known)))
     return out
 
 
